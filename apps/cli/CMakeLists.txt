@@ -1,0 +1,10 @@
+find_package(CLI11 REQUIRED)
+find_package(nlohmann_json REQUIRED)
+add_executable(spatia
+  main.cpp
+  particles.cpp
+  particles_pairs.cpp
+  particles_bench.cpp)
+target_link_libraries(spatia PRIVATE spatia_particles spatia_scenes fmt::fmt CLI11::CLI11
+  nlohmann_json::nlohmann_json spatia_warnings)
+target_compile_definitions(spatia PRIVATE SPATIA_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -1,0 +1,460 @@
+// spatia particles bench — the study's figures: time per frame vs N for each backend and
+// thread count, the largest N that holds 60 FPS, a grid-size sweep and a cell/particle
+// size ratio sweep. Prints a table (or JSON lines), writes CSV and a PNG plot.
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "cli.hpp"
+#include "spatia/core/progress.hpp"
+#include "spatia/core/thread_pool.hpp"
+#include "spatia/core/timer.hpp"
+#include "spatia/particles/stats.hpp"
+#include "spatia_scenes/particles.hpp"
+
+#ifndef SPATIA_SOURCE_DIR
+#define SPATIA_SOURCE_DIR "."
+#endif
+
+namespace spatia::cli {
+
+namespace {
+
+using particles::Backend;
+using scenes::ParticleScene;
+
+struct BenchArgs {
+  std::string scene = "seed";
+  std::vector<std::string> backends{"naive", "grid"};
+  std::vector<int> threads;  // default: 1 and all hardware threads
+  std::vector<std::size_t> n{1000, 4000, 10000, 30000, 100000};
+  int substeps = 8;
+  int warmup = 30;
+  int frames = 30;
+  int iterations = 2;
+  std::string solver = "gauss-seidel";
+  std::string sweep = "n,maxn";
+  int grid = 300;  // cells across and up (the study's 300x300); 0 = automatic
+  float radius = 0.003f;
+  float radius_max = 0.0f;
+  std::size_t naive_max_n = 20000;
+  bool scale_world = false;
+  std::string csv = "bench/out/particles_bench.csv";
+  std::string plot = "bench/out/particles_bench.png";
+  bool json = false;
+  bool quiet = false;
+  std::uint64_t seed = 1;
+};
+
+struct RunSpec {
+  std::string sweep;
+  ParticleScene scene;
+  Backend backend;
+  int threads;
+  std::size_t n;
+  int grid;
+  bool scale_world;
+  int warmup;
+  int frames;
+};
+
+struct RunResult {
+  RunSpec spec;
+  int grid_cols = 0;
+  int grid_rows = 0;
+  double cell_over_d = 0;
+  double ms_per_frame = 0;
+  double fill_frames = 0;
+  particles::OverlapStats overlap;
+  particles::StepStats phases;  // median-frame phase split, seconds
+  double bytes_per_particle = 0;
+  double particle_substeps_per_s(int substeps) const {
+    return ms_per_frame > 0 ? static_cast<double>(spec.n) * substeps / (ms_per_frame * 1e-3) : 0;
+  }
+};
+
+Result<RunResult> run_one(const BenchArgs& a, const RunSpec& spec) {
+  particles::WorldDef def = particles::default_world_def();
+  def.substeps = a.substeps;
+  def.iterations = a.iterations;
+  def.backend = spec.backend;
+  def.grid_cols = spec.grid;
+  def.grid_rows = spec.grid;
+  auto mode = particles::parse_solver_mode(a.solver);
+  if (!mode) return mode.error();
+  def.solver = *mode;
+  scenes::ParticleSceneDef sd;
+  sd.scene = spec.scene;
+  sd.n = spec.n;
+  sd.radius = a.radius;
+  sd.radius_max = a.radius_max;
+  sd.seed = a.seed;
+  sd.scale_world = spec.scale_world;
+  auto st = scenes::make_particle_scene(sd, def);
+  if (!st) return st.error();
+  ThreadPool pool(spec.threads);
+  RunResult r;
+  r.spec = spec;
+  // Pour until every particle is in (seed scene), then warm up, then time.
+  int fill = 0;
+  while (st->emitting()) {
+    st->step(pool);
+    ++fill;
+  }
+  r.fill_frames = fill;
+  for (int f = 0; f < spec.warmup; ++f) st->step(pool);
+  std::vector<double> ms;
+  std::vector<particles::StepStats> phases;
+  ms.reserve(static_cast<std::size_t>(spec.frames));
+  for (int f = 0; f < spec.frames; ++f) {
+    Stopwatch sw;
+    st->world.step(pool);
+    ms.push_back(sw.seconds() * 1e3);
+    phases.push_back(st->world.last_step_stats());
+  }
+  r.ms_per_frame = median(ms);
+  // Phase split of the frame closest to the median.
+  std::size_t best = 0;
+  for (std::size_t k = 0; k < ms.size(); ++k)
+    if (std::abs(ms[k] - r.ms_per_frame) < std::abs(ms[best] - r.ms_per_frame)) best = k;
+  if (!phases.empty()) r.phases = phases[best];
+  r.overlap = particles::overlap_stats(st->world, pool);
+  r.bytes_per_particle = st->world.bytes_per_particle();
+  r.grid_cols = st->world.grid_cols();
+  r.grid_rows = st->world.grid_rows();
+  const float cell = st->world.def().bounds.width() / static_cast<float>(r.grid_cols);
+  r.cell_over_d = cell / (2.0 * st->world.max_radius());
+  return r;
+}
+
+nlohmann::json to_json(const BenchArgs& a, const RunResult& r) {
+  return {{"sweep", r.spec.sweep},
+          {"scene", scenes::particle_scene_name(r.spec.scene)},
+          {"backend", particles::backend_name(r.spec.backend)},
+          {"threads", r.spec.threads},
+          {"n", r.spec.n},
+          {"substeps", a.substeps},
+          {"iterations", a.iterations},
+          {"grid_cols", r.grid_cols},
+          {"grid_rows", r.grid_rows},
+          {"cell_over_d", r.cell_over_d},
+          {"ms_per_frame", r.ms_per_frame},
+          {"fps", r.ms_per_frame > 0 ? 1000.0 / r.ms_per_frame : 0.0},
+          {"particle_substeps_per_s", r.particle_substeps_per_s(a.substeps)},
+          {"contacts", r.overlap.contacts},
+          {"mean_pen_over_d", r.overlap.mean_pen_over_d},
+          {"max_pen_over_d", r.overlap.max_pen_over_d},
+          {"bytes_per_particle", r.bytes_per_particle},
+          {"integrate_ms", r.phases.integrate_s * 1e3},
+          {"broad_phase_ms", r.phases.broad_phase_s * 1e3},
+          {"resolve_ms", r.phases.resolve_s * 1e3},
+          {"boundary_ms", r.phases.boundary_s * 1e3},
+          {"scale_world", r.spec.scale_world},
+          {"warmup", r.spec.warmup},
+          {"frames", r.spec.frames}};
+}
+
+const char* kCsvColumns[] = {"sweep",        "scene",        "backend",
+                             "threads",      "n",            "substeps",
+                             "iterations",   "grid_cols",    "grid_rows",
+                             "cell_over_d",  "ms_per_frame", "fps",
+                             "particle_substeps_per_s",      "contacts",
+                             "mean_pen_over_d",              "max_pen_over_d",
+                             "bytes_per_particle",           "integrate_ms",
+                             "broad_phase_ms",               "resolve_ms",
+                             "boundary_ms",  "scale_world",  "warmup",
+                             "frames"};
+
+std::string csv_cell(const nlohmann::json& v) {
+  if (v.is_string()) return v.get<std::string>();
+  if (v.is_boolean()) return v.get<bool>() ? "1" : "0";
+  if (v.is_number_float()) return fmt::format("{:.6g}", v.get<double>());
+  return v.dump();
+}
+
+void print_row(const BenchArgs& a, const RunResult& r) {
+  std::printf("%-6s %-9s %-7s %3d %9zu %4dx%-4d %9.3f %8.1f %10.2f %9.4f %9.4f %6.1f\n",
+              r.spec.sweep.c_str(), std::string(scenes::particle_scene_name(r.spec.scene)).c_str(),
+              std::string(particles::backend_name(r.spec.backend)).c_str(), r.spec.threads,
+              r.spec.n, r.grid_cols, r.grid_rows, r.ms_per_frame,
+              r.ms_per_frame > 0 ? 1000.0 / r.ms_per_frame : 0.0,
+              r.particle_substeps_per_s(a.substeps) / 1e6, r.overlap.mean_pen_over_d,
+              r.overlap.max_pen_over_d, r.bytes_per_particle);
+  std::fflush(stdout);
+}
+
+void print_header() {
+  std::printf("%-6s %-9s %-7s %3s %9s %-9s %9s %8s %10s %9s %9s %6s\n", "sweep", "scene",
+              "backend", "thr", "n", "grid", "ms/frame", "fps", "Mpsub/s", "mean_pen", "max_pen",
+              "B/part");
+}
+
+template <class T>
+Status parse_list(const std::vector<std::string>& in, std::vector<T>& out, const char* flag) {
+  out.clear();
+  for (const auto& item : in) {
+    std::size_t start = 0;
+    while (start <= item.size()) {
+      const std::size_t comma = std::min(item.find(',', start), item.size());
+      const std::string tok = item.substr(start, comma - start);
+      if (!tok.empty()) {
+        char* end = nullptr;
+        errno = 0;
+        const long long v = std::strtoll(tok.c_str(), &end, 10);
+        if (end == tok.c_str() || *end != '\0' || errno != 0 || v <= 0) {
+          return invalid_input(fmt::format("{}: '{}' is not a positive integer", flag, tok));
+        }
+        out.push_back(static_cast<T>(v));
+      }
+      start = comma + 1;
+    }
+  }
+  if (out.empty()) return invalid_input(fmt::format("{}: empty list", flag));
+  return {};
+}
+
+int run_bench(BenchArgs a, const std::vector<std::string>& n_raw,
+              const std::vector<std::string>& threads_raw,
+              const std::vector<std::string>& backend_raw) {
+  // ---- validate everything before any work ----
+  auto scene = scenes::parse_particle_scene(a.scene);
+  if (!scene) return report(scene.error());
+  if (!n_raw.empty()) {
+    if (Status s = parse_list(n_raw, a.n, "--n"); !s) return report(s.error());
+  }
+  if (!threads_raw.empty()) {
+    if (Status s = parse_list(threads_raw, a.threads, "--threads"); !s) return report(s.error());
+  } else {
+    a.threads = {1};
+    if (hardware_threads() > 1) a.threads.push_back(hardware_threads());
+  }
+  for (int t : a.threads)
+    if (t > 1024) return report(invalid_input(fmt::format("--threads: {} is more than 1024", t)));
+  for (std::size_t n : a.n)
+    if (n > (std::size_t{1} << 31))
+      return report(invalid_input(fmt::format("--n: {} is more than 2^31", n)));
+  std::vector<Backend> backends;
+  {
+    std::vector<std::string> names;
+    for (const auto& b : backend_raw.empty() ? a.backends : backend_raw) {
+      std::size_t s = 0;
+      while (s <= b.size()) {
+        const std::size_t c = std::min(b.find(',', s), b.size());
+        if (c > s) names.push_back(b.substr(s, c - s));
+        s = c + 1;
+      }
+    }
+    for (const auto& name : names) {
+      auto b = particles::parse_backend(name);
+      if (!b) return report(b.error());
+      if (!particles::backend_available(*b)) {
+        return report(Error{ErrorCode::unsupported,
+                            fmt::format("--backend {}: not available in this build", name)});
+      }
+      backends.push_back(*b);
+    }
+  }
+  if (a.substeps < 1 || a.substeps > 1000)
+    return report(invalid_input(fmt::format("--substeps: {} must be in 1..1000", a.substeps)));
+  if (a.frames < 1) return report(invalid_input("--frames must be >= 1"));
+  if (a.warmup < 0) return report(invalid_input("--warmup must be >= 0"));
+  if (a.grid < 0) return report(invalid_input("--grid must be >= 0"));
+  if (!particles::parse_solver_mode(a.solver)) return report(particles::parse_solver_mode(a.solver).error());
+  std::vector<std::string> sweeps;
+  {
+    std::size_t s = 0;
+    while (s <= a.sweep.size()) {
+      const std::size_t c = std::min(a.sweep.find(',', s), a.sweep.size());
+      std::string w = a.sweep.substr(s, c - s);
+      if (w == "all") {
+        sweeps.insert(sweeps.end(), {"n", "maxn", "grid", "ratio"});
+      } else if (w == "n" || w == "maxn" || w == "grid" || w == "ratio") {
+        sweeps.push_back(w);
+      } else if (!w.empty()) {
+        return report(invalid_input(
+            fmt::format("--sweep: unknown '{}' (expected n, maxn, grid, ratio or all)", w)));
+      }
+      s = c + 1;
+    }
+  }
+
+  // ---- plan ----
+  std::vector<RunSpec> plan;
+  const int tmax = *std::max_element(a.threads.begin(), a.threads.end());
+  for (const auto& sw : sweeps) {
+    if (sw == "n") {
+      for (Backend b : backends)
+        for (int t : a.threads)
+          for (std::size_t n : a.n) {
+            if (b == Backend::naive && n > a.naive_max_n) continue;
+            plan.push_back({"n", *scene, b, t, n, a.grid, a.scale_world, a.warmup, a.frames});
+          }
+    } else if (sw == "grid") {
+      // The study's grid-size sweep: fixed N, grid from coarse to the finest legal one.
+      const std::size_t n = std::min<std::size_t>(*std::max_element(a.n.begin(), a.n.end()), 100000);
+      const int finest = static_cast<int>(2.0f / (2.0f * std::max(a.radius, a.radius_max)));
+      for (int g : {25, 50, 100, 150, 200, 250, 300, finest}) {
+        if (g > finest) continue;
+        plan.push_back({"grid", *scene, Backend::grid, tmax, n, g, false, a.warmup, a.frames});
+      }
+    } else if (sw == "ratio") {
+      // Cell size / particle diameter from 1 to 4 at fixed N and radius.
+      const std::size_t n = std::min<std::size_t>(*std::max_element(a.n.begin(), a.n.end()), 100000);
+      const double d = 2.0 * std::max(a.radius, a.radius_max);
+      for (double ratio : {1.0, 1.1, 1.25, 1.5, 2.0, 3.0, 4.0}) {
+        const int g = static_cast<int>(std::floor(2.0 / (ratio * d)));
+        plan.push_back({"ratio", *scene, Backend::grid, tmax, n, g, false, a.warmup, a.frames});
+      }
+    }
+  }
+  const bool want_maxn = std::find(sweeps.begin(), sweeps.end(), "maxn") != sweeps.end();
+
+  std::vector<RunResult> results;
+  const std::size_t maxn_probes = want_maxn ? backends.size() * 10 : 0;
+  Progress progress("particles bench", plan.size() + maxn_probes, !a.quiet);
+  if (!a.json) print_header();
+  auto emit = [&](const RunResult& r) {
+    results.push_back(r);
+    if (a.json) {
+      std::printf("%s\n", to_json(a, r).dump().c_str());
+      std::fflush(stdout);
+    } else {
+      print_row(a, r);
+    }
+  };
+  std::size_t done = 0;
+  for (const RunSpec& spec : plan) {
+    progress.set_label(fmt::format("particles bench {} {} t={} n={}", spec.sweep,
+                                   particles::backend_name(spec.backend), spec.threads, spec.n));
+    auto r = run_one(a, spec);
+    if (!r) return report(r.error());
+    emit(*r);
+    progress.set(++done);
+  }
+
+  // ---- the headline: largest N at 60 FPS (doubling, then bisection) ----
+  std::vector<std::string> headline;
+  if (want_maxn) {
+    const double budget_ms = 1000.0 / 60.0;
+    for (Backend b : backends) {
+      std::size_t good = 0, bad = 0, n = 1000;
+      int probes = 0;
+      std::optional<RunResult> best;
+      auto probe = [&](std::size_t pn) -> Result<bool> {
+        RunSpec spec{"maxn", *scene, b, tmax, pn, a.grid, true, std::max(10, a.warmup / 2),
+                     std::max(10, a.frames / 2)};
+        progress.set_label(fmt::format("particles bench maxn {} t={} n={}",
+                                       particles::backend_name(b), tmax, pn));
+        auto r = run_one(a, spec);
+        ++probes;
+        progress.set(++done);
+        if (!r) return r.error();
+        const bool ok = r->ms_per_frame <= budget_ms;
+        if (ok) best = *r;
+        return ok;
+      };
+      while (probes < 10) {
+        auto ok = probe(n);
+        if (!ok) return report(ok.error());
+        if (*ok) {
+          good = n;
+          if (bad == 0) {
+            n *= 2;
+            continue;
+          }
+        } else {
+          bad = n;
+        }
+        if (bad != 0 && (good == 0 || bad - good <= std::max<std::size_t>(good / 20, 100))) break;
+        n = good == 0 ? bad / 2 : (good + bad) / 2;
+        if (n < 100) break;
+      }
+      done += 10 - static_cast<std::size_t>(probes);
+      progress.set(done);
+      if (best) {
+        emit(*best);
+        headline.push_back(fmt::format("{} on {} thread(s): {} particles at {:.1f} FPS with {} substeps",
+                                       particles::backend_name(b), tmax, best->spec.n,
+                                       1000.0 / best->ms_per_frame, a.substeps));
+      } else {
+        headline.push_back(fmt::format("{} on {} thread(s): not even {} particles at 60 FPS",
+                                       particles::backend_name(b), tmax, n));
+      }
+    }
+  }
+  progress.finish();
+  if (!a.json) {
+    for (const auto& h : headline) std::printf("largest N at 60 FPS: %s\n", h.c_str());
+  }
+
+  // ---- CSV and plot ----
+  if (!a.csv.empty()) {
+    const std::filesystem::path path(a.csv);
+    std::error_code ec;
+    if (path.has_parent_path()) std::filesystem::create_directories(path.parent_path(), ec);
+    std::ofstream out(a.csv, std::ios::trunc);
+    if (!out) return report(Error{ErrorCode::io, fmt::format("{}: cannot open for writing", a.csv)});
+    for (std::size_t k = 0; k < std::size(kCsvColumns); ++k) out << (k ? "," : "") << kCsvColumns[k];
+    out << "\n";
+    for (const auto& r : results) {
+      const auto j = to_json(a, r);
+      for (std::size_t k = 0; k < std::size(kCsvColumns); ++k)
+        out << (k ? "," : "") << csv_cell(j.at(kCsvColumns[k]));
+      out << "\n";
+    }
+    if (!out) return report(Error{ErrorCode::io, fmt::format("{}: write failed", a.csv)});
+    if (!a.quiet) std::fprintf(stderr, "wrote %s\n", a.csv.c_str());
+    if (!a.plot.empty()) {
+      const std::string script = std::string(SPATIA_SOURCE_DIR) + "/tools/plot_particles_bench.py";
+      const std::string cmd = fmt::format("/usr/bin/python3 '{}' '{}' '{}'", script, a.csv, a.plot);
+      if (std::system(cmd.c_str()) != 0) {
+        std::fprintf(stderr,
+                     "spatia: warning: plotting failed (needs /usr/bin/python3 with "
+                     "python3-matplotlib); the CSV is complete\n");
+      } else if (!a.quiet) {
+        std::fprintf(stderr, "wrote %s\n", a.plot.c_str());
+      }
+    }
+  }
+  return kExitOk;
+}
+
+}  // namespace
+
+void add_particles_bench(CLI::App& group, std::function<int()>& run) {
+  auto a = std::make_shared<BenchArgs>();
+  auto n_raw = std::make_shared<std::vector<std::string>>();
+  auto t_raw = std::make_shared<std::vector<std::string>>();
+  auto b_raw = std::make_shared<std::vector<std::string>>();
+  CLI::App* cmd = group.add_subcommand("bench", "Reproduce the study's particle benchmarks");
+  cmd->add_option("--scene", a->scene, "seed, lattice, uniform or clustered")->capture_default_str();
+  cmd->add_option("--backend", *b_raw, "Backends, comma-separated (default naive,grid)");
+  cmd->add_option("--threads", *t_raw, "Thread counts, comma-separated (default 1 and all)");
+  cmd->add_option("--n", *n_raw, "Particle counts, comma-separated (default 1000,...,100000)");
+  cmd->add_option("--substeps", a->substeps, "Collision substeps per frame")->capture_default_str();
+  cmd->add_option("--iterations", a->iterations, "Collision passes per substep")->capture_default_str();
+  cmd->add_option("--solver", a->solver, "gauss-seidel or jacobi (grid backend)")->capture_default_str();
+  cmd->add_option("--warmup", a->warmup, "Frames run before timing (after pouring)")->capture_default_str();
+  cmd->add_option("--frames", a->frames, "Frames timed (median reported)")->capture_default_str();
+  cmd->add_option("--grid", a->grid, "Grid cells across and up (0 = automatic)")->capture_default_str();
+  cmd->add_option("--radius", a->radius, "Particle radius")->capture_default_str();
+  cmd->add_option("--radius-max", a->radius_max, "Largest radius (variable radii)");
+  cmd->add_option("--sweep", a->sweep, "n, maxn, grid, ratio or all (comma-separated)")->capture_default_str();
+  cmd->add_option("--naive-max-n", a->naive_max_n, "Skip naive above this N in the n sweep")->capture_default_str();
+  cmd->add_flag("--scale-world", a->scale_world, "Grow the world with N (study density)");
+  cmd->add_option("--csv", a->csv, "CSV output ('' for none)")->capture_default_str();
+  cmd->add_option("--plot", a->plot, "PNG plot output ('' for none)")->capture_default_str();
+  cmd->add_option("--seed", a->seed, "Random seed of the scene")->capture_default_str();
+  cmd->add_flag("--json", a->json, "Print one JSON object per run instead of the table");
+  cmd->add_flag("--quiet", a->quiet, "No progress bar");
+  cmd->callback([=, &run] { run = [=] { return run_bench(*a, *n_raw, *t_raw, *b_raw); }; });
+}
+
+}  // namespace spatia::cli

@@ -1,0 +1,23 @@
+// spatia/particles/csv.hpp — reading circles from CSV (header naming x, y and r).
+#pragma once
+
+#include <string>
+#include <string_view>
+
+#include "spatia/core/error.hpp"
+#include "spatia/particles/pairs.hpp"
+
+namespace spatia::particles {
+
+/// Parses CSV text. The first non-empty line is a header that must name the columns x, y
+/// and r (in any order, each once; other columns are ignored); each later line is one
+/// circle. Accepts CRLF line ends, spaces around fields and a missing final newline.
+/// Errors name `source`, the 1-based line and the column: a missing header or column, a
+/// row with too few or too many fields, text that is not a number, NaN or infinity, and
+/// r <= 0. An empty input is an error; a header with no rows is zero circles.
+Result<Circles> parse_circles_csv(std::string_view text, const std::string& source);
+
+/// Reads a file and parses it; a file that cannot be read is an io error naming its path.
+Result<Circles> read_circles_csv(const std::string& path);
+
+}  // namespace spatia::particles

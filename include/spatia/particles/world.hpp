@@ -1,0 +1,150 @@
+// spatia/particles/world.hpp — the 2D particle world: circles under gravity, Verlet
+// integration, several collision substeps a frame.
+//
+// One substep (h = dt / substeps) does, in this order:
+//   1. integrate   v = (x - x_prev) * damping, |v| <= max_speed*h, x_prev = x,
+//                  x += v + (gravity + a_i) h²
+//   2. collide     every overlapping pair is pushed apart along the line of centres by
+//                  response * overlap, shared in inverse proportion to mass (area)
+//   3. boundary    particles are clamped into the container (box or circle)
+// The collision pass is done by a backend chosen at run time (see backend.hpp). All
+// backends are deterministic: the same inputs give bitwise identical results for any
+// ThreadPool size.
+#pragma once
+
+#include <cstddef>
+#include <memory>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "spatia/core/error.hpp"
+#include "spatia/core/math.hpp"
+#include "spatia/core/thread_pool.hpp"
+#include "spatia/particles/backend.hpp"
+
+namespace spatia::particles {
+
+enum class Container { box, circle };
+
+/// World configuration. Defaults are the study's constants; see default_world_def().
+struct WorldDef {
+  /// Simulation box in world units; also the extent of the uniform grid. Default [-1,1]².
+  Box2 bounds{};
+  /// box: walls are the bounds. circle: centred in the bounds, radius = half the shorter side.
+  Container container = Container::box;
+  /// Gravity in world units / s². Default (0, -0.5).
+  Vec2 gravity{0.0f, -0.5f};
+  /// Frame time step in seconds. Default 1/60.
+  float dt = 1.0f / 60.0f;
+  /// Collision substeps per frame (each one integrates, collides, applies the boundary).
+  /// Default 8.
+  int substeps = 8;
+  /// Fraction of each overlap removed when a pair is resolved, in (0, 1]. Default 1.
+  float response = 1.0f;
+  /// Speed limit in world units / s, applied before each substep's move. Default 2.
+  float max_speed = 2.0f;
+  /// Linear velocity damping per second (v *= 1/(1 + damping*h) each substep). Default 0.5,
+  /// enough for a pile to come to rest; 0 keeps all the energy the solver leaves.
+  float damping = 0.5f;
+  /// Uniform grid cells across and up the bounds; 0 = automatic (cell = largest diameter).
+  int grid_cols = 0;
+  int grid_rows = 0;
+  /// Collision passes per substep. Default 2: one Gauss-Seidel pass at response 1 lets
+  /// Collision passes per substep. Default 2: a single Gauss-Seidel pass at response 1
+  /// lets tall piles (60+ rows) pump energy and burst; two keep them at rest.
+  int iterations = 2;
+  /// How the grid backend orders pair resolution (naive always uses Jacobi).
+  SolverMode solver = SolverMode::gauss_seidel;
+  /// Which backend resolves collisions.
+  Backend backend = Backend::grid;
+};
+
+/// The study's world: [-1,1]², gravity (0,-0.5), dt 1/60, 8 substeps, grid 300×300.
+WorldDef default_world_def();
+
+/// Checks a WorldDef; the error names the first bad field.
+Status validate(const WorldDef& def);
+
+/// Particle state, structure of arrays. Index i is stable for the life of the world.
+struct ParticleArrays {
+  std::vector<float> x, y;    // position
+  std::vector<float> px, py;  // position one substep ago (Verlet)
+  std::vector<float> ax, ay;  // per-particle extra acceleration (user forces), added to gravity
+  std::vector<float> r;       // radius
+  std::size_t size() const { return x.size(); }
+};
+
+/// Counters of the last step, for the viewer and the benchmarks.
+struct StepStats {
+  double integrate_s = 0.0;
+  double broad_phase_s = 0.0;
+  double resolve_s = 0.0;
+  double boundary_s = 0.0;
+};
+
+class Solver;  // internal: one per backend
+
+class World {
+ public:
+  /// Creates an empty world. Fails if `def` does not validate or its backend is not built.
+  static Result<World> create(const WorldDef& def);
+
+  World(World&&) noexcept;
+  World& operator=(World&&) noexcept;
+  ~World();
+
+  /// Adds a particle at `pos` with `radius` and initial velocity (world units / s).
+  /// Fails (and adds nothing) on a non-finite value, radius <= 0, a particle that does not
+  /// fit in the container, or one too large for a user-set grid.
+  Status add(Vec2 pos, float radius, Vec2 velocity = {});
+
+  /// Advances one frame (def().substeps substeps) using `pool` for the parallel passes.
+  void step(ThreadPool& pool);
+  /// Advances one substep.
+  void substep(ThreadPool& pool);
+
+  /// Switches the collision backend; the particles are kept. Fails if it is not built.
+  Status set_backend(Backend backend);
+  /// Sets the grid size (0,0 = automatic). Fails if a cell would be smaller than the largest
+  /// diameter or the grid would need more memory than allowed (kMaxGridCells).
+  Status set_grid(int cols, int rows);
+  /// Sets substeps, response, iterations, solver mode, damping, gravity, max speed.
+  Status set_params(const WorldDef& def);
+
+  const WorldDef& def() const { return def_; }
+  const ParticleArrays& particles() const { return p_; }
+  /// Mutable access for user forces (ax/ay) and tools; sizes must not be changed.
+  ParticleArrays& particles_mut() { return p_; }
+  std::size_t size() const { return p_.size(); }
+  float max_radius() const { return max_radius_; }
+  /// The grid actually used (resolving automatic sizes).
+  int grid_cols() const;
+  int grid_rows() const;
+  /// Substep length in seconds.
+  float h() const { return def_.dt / static_cast<float>(def_.substeps); }
+  const StepStats& last_step_stats() const { return stats_; }
+  /// Heap bytes held for particles by the world and its solver, divided by size().
+  double bytes_per_particle() const;
+  /// Removes every particle.
+  void clear();
+  /// Reserves room for n particles.
+  void reserve(std::size_t n);
+
+  /// The largest number of grid cells a world accepts (4 bytes of index each).
+  static constexpr long long kMaxGridCells = 1LL << 28;
+
+ private:
+  World();
+  void substep_impl(ThreadPool& pool);
+  void integrate(ThreadPool& pool);
+  void apply_boundary(ThreadPool& pool);
+
+  WorldDef def_;
+  ParticleArrays p_;
+  float max_radius_ = 0.0f;
+  std::unique_ptr<Solver> solver_;
+  StepStats stats_;
+};
+
+}  // namespace spatia::particles

@@ -1,0 +1,384 @@
+// grid.cpp — the uniform-grid collision backend on the CPU.
+//
+// Why it looks like this
+// ----------------------
+// The study kept a fixed-capacity list of particle indices per cell and let threads write
+// the same particles at once. That drops particles in dense cells, races, and reads the
+// particle arrays in random order. Here every substep does:
+//
+//   keys      key[i] = strip-major cell id of particle i           (parallel over particles)
+//   sort      stable counting sort of indices by key -> order[], cell start[] (no capacity)
+//   gather    sx/sy/sr[k] = x/y/r[order[k]]: particles of one cell, one strip, contiguous
+//   resolve   Gauss-Seidel (default) or Jacobi passes over the sorted copies
+//   scatter   x/y[order[k]] = sx/sy[k]
+//
+//      cols ->   strip 0     strip 1     strip 2      (strip_w columns each)
+//             +-----------+-----------+-----------+
+//   rows  ^   | 6  7  8   | 15 16 17  | ...       |   cell ids run strip by strip,
+//         |   | 3  4  5   | 12 13 14  |           |   row by row from the floor up
+//         |   | 0  1  2   |  9 10 11  |           |
+//             +-----------+-----------+-----------+
+//
+// Gauss-Seidel visits each pair once: a particle against the rest of its cell, the cell to
+// its right and the three cells above. A strip's pass writes only its own particles and
+// the nearest column of each neighbouring strip, so with strips >= 2 columns wide all even
+// strips can run at once, then all odd ones. The order inside a strip (bottom-up, which is
+// also the order in which a pile's weight must travel) does not depend on the thread
+// count, so the result is bitwise identical for any pool size. The counting sort is
+// stable, so its output is unique: one pass when single-threaded, or a stable bucket pass
+// by strip followed by a per-strip sort in parallel — both give the same order.
+//
+// Jacobi computes each particle's push from all 8 neighbouring cells at the same
+// positions and writes only that particle; it is the scheme the GPU uses, kept here as its
+// CPU twin.
+#include <algorithm>
+#include <cassert>
+#include <cstdint>
+#include <vector>
+
+#include "contact.hpp"
+#include "solver.hpp"
+#include "spatia/core/timer.hpp"
+
+namespace spatia::particles {
+
+GridSpec GridSpec::make(const Box2& bounds, int cols, int rows) {
+  GridSpec g;
+  g.bounds = bounds;
+  g.cols = std::max(cols, 1);
+  g.rows = std::max(rows, 1);
+  g.inv_w = static_cast<float>(g.cols) / bounds.width();
+  g.inv_h = static_cast<float>(g.rows) / bounds.height();
+  // At most 64 strips: enough parallel slack for 32 threads per parity; width >= 2 keeps
+  // same-parity strips apart. The partition depends on the grid only, never on threads.
+  g.strip_w = std::max(2, (g.cols + 63) / 64);
+  g.strips = (g.cols + g.strip_w - 1) / g.strip_w;
+  return g;
+}
+
+namespace {
+
+class GridSolver final : public Solver {
+ public:
+  Backend backend() const override { return Backend::grid; }
+
+  void collide(ParticleArrays& p, const WorldDef& def, const GridSpec& grid, ThreadPool& pool,
+               StepStats& stats) override {
+    const std::size_t n = p.size();
+    if (n == 0) return;
+    Stopwatch sw;
+    build(p, grid, pool);
+    stats.broad_phase_s += sw.seconds();
+    sw.reset();
+    const float response = def.response;
+    for (int it = 0; it < def.iterations; ++it) {
+      if (def.solver == SolverMode::gauss_seidel) {
+        gauss_seidel_pass(grid, response, pool);
+      } else {
+        jacobi_pass(grid, response, pool);
+      }
+    }
+    pool.parallel_for(n, 4096, [&](std::size_t b, std::size_t e, std::size_t) {
+      for (std::size_t k = b; k < e; ++k) {
+        p.x[order_[k]] = sx_[k];
+        p.y[order_[k]] = sy_[k];
+      }
+    });
+    stats.resolve_s += sw.seconds();
+  }
+
+  std::size_t heap_bytes() const override {
+    return (key_.capacity() + order_.capacity() + tmp_.capacity() + start_.capacity() +
+            bucket_count_.capacity()) *
+               sizeof(std::uint32_t) +
+           (sx_.capacity() + sy_.capacity() + sr_.capacity() + jx_.capacity() +
+            jy_.capacity()) *
+               sizeof(float);
+  }
+
+ private:
+  // ---- insertion: keys, stable counting sort, gather ---------------------------------
+  void build(const ParticleArrays& p, const GridSpec& g, ThreadPool& pool) {
+    const std::size_t n = p.size();
+    const std::uint32_t cells = g.cells();
+    key_.resize(n);
+    order_.resize(n);
+    start_.assign(static_cast<std::size_t>(cells) + 1, 0);
+    // cell_id without a division: per column, its strip's base + offset and width.
+    if (col_base_.size() != static_cast<std::size_t>(g.cols) || tables_rows_ != g.rows ||
+        tables_strip_w_ != g.strip_w) {
+      col_base_.resize(static_cast<std::size_t>(g.cols));
+      col_ws_.resize(static_cast<std::size_t>(g.cols));
+      for (int cx = 0; cx < g.cols; ++cx) {
+        col_base_[static_cast<std::size_t>(cx)] = g.cell_id(cx, 0);
+        col_ws_[static_cast<std::size_t>(cx)] =
+            static_cast<std::uint32_t>(g.strip_width(cx / g.strip_w));
+      }
+      tables_rows_ = g.rows;
+      tables_strip_w_ = g.strip_w;
+    }
+    pool.parallel_for(n, 8192, [&](std::size_t b, std::size_t e, std::size_t) {
+      const std::uint32_t* cb = col_base_.data();
+      const std::uint32_t* cw = col_ws_.data();
+      for (std::size_t i = b; i < e; ++i) {
+        const auto cx = static_cast<std::size_t>(g.col_of(p.x[i]));
+        const auto cy = static_cast<std::uint32_t>(g.row_of(p.y[i]));
+        key_[i] = cb[cx] + cy * cw[cx];
+      }
+    });
+    if (pool.size() == 1 || g.strips == 1) {
+      sort_serial(cells);
+    } else {
+      sort_by_strips(g, pool);
+    }
+    sx_.resize(n);
+    sy_.resize(n);
+    sr_.resize(n);
+    pool.parallel_for(n, 8192, [&](std::size_t b, std::size_t e, std::size_t) {
+      for (std::size_t k = b; k < e; ++k) {
+        const std::uint32_t i = order_[k];
+        sx_[k] = p.x[i];
+        sy_[k] = p.y[i];
+        sr_[k] = p.r[i];
+      }
+    });
+  }
+
+  void sort_serial(std::uint32_t cells) {
+    const std::size_t n = key_.size();
+    for (std::size_t i = 0; i < n; ++i) ++start_[key_[i] + 1];
+    for (std::uint32_t c = 0; c < cells; ++c) start_[c + 1] += start_[c];
+    tmp_.assign(start_.begin(), start_.end() - 1);  // write cursors
+    for (std::size_t i = 0; i < n; ++i) order_[tmp_[key_[i]]++] = static_cast<std::uint32_t>(i);
+  }
+
+  // Stable bucket pass by strip (chunk-local counts, so no atomics), then each strip sorts
+  // its own cells. Same output as sort_serial.
+  void sort_by_strips(const GridSpec& g, ThreadPool& pool) {
+    const std::size_t n = key_.size();
+    const std::size_t strips = static_cast<std::size_t>(g.strips);
+    const std::size_t chunks = static_cast<std::size_t>(pool.size());
+    const std::uint32_t strip_cells = g.strip_base(1);  // cells in a full strip
+    bucket_count_.assign(chunks * strips, 0);
+    auto chunk_range = [&](std::size_t c) {
+      return std::pair<std::size_t, std::size_t>{n * c / chunks, n * (c + 1) / chunks};
+    };
+    pool.run_chunks(chunks, [&](std::size_t c) {
+      auto [b, e] = chunk_range(c);
+      std::uint32_t* cnt = &bucket_count_[c * strips];
+      for (std::size_t i = b; i < e; ++i) ++cnt[key_[i] / strip_cells];
+    });
+    // Exclusive offsets, strip-major then chunk order: stable.
+    strip_begin_.assign(strips + 1, 0);
+    std::uint32_t run = 0;
+    for (std::size_t s = 0; s < strips; ++s) {
+      strip_begin_[s] = run;
+      for (std::size_t c = 0; c < chunks; ++c) {
+        const std::uint32_t v = bucket_count_[c * strips + s];
+        bucket_count_[c * strips + s] = run;
+        run += v;
+      }
+    }
+    strip_begin_[strips] = run;
+    tmp_.resize(n);
+    pool.run_chunks(chunks, [&](std::size_t c) {
+      auto [b, e] = chunk_range(c);
+      std::uint32_t* cur = &bucket_count_[c * strips];
+      for (std::size_t i = b; i < e; ++i)
+        tmp_[cur[key_[i] / strip_cells]++] = static_cast<std::uint32_t>(i);
+    });
+    pool.run_chunks(strips, [&](std::size_t s) {
+      const std::uint32_t base = g.strip_base(static_cast<int>(s));
+      const std::uint32_t ncell =
+          static_cast<std::uint32_t>(g.strip_width(static_cast<int>(s)) * g.rows);
+      const std::uint32_t b = strip_begin_[s];
+      const std::uint32_t e = strip_begin_[s + 1];
+      // Only this strip's entries start_[base, base + ncell) are touched.
+      std::uint32_t* st = &start_[base];
+      for (std::uint32_t k = b; k < e; ++k) ++st[key_[tmp_[k]] - base];
+      std::uint32_t at = b;
+      for (std::uint32_t c = 0; c < ncell; ++c) {
+        const std::uint32_t v = st[c];
+        st[c] = at;
+        at += v;
+      }
+      for (std::uint32_t k = b; k < e; ++k) {
+        const std::uint32_t i = tmp_[k];
+        order_[st[key_[i] - base]++] = i;
+      }
+      // Each cursor now holds the start of the next cell: shift them back.
+      for (std::uint32_t c = ncell - 1; c > 0; --c) st[c] = st[c - 1];
+      st[0] = b;
+    });
+    start_[g.cells()] = static_cast<std::uint32_t>(n);
+  }
+
+  // ---- Gauss-Seidel ------------------------------------------------------------------
+  // Resolves a against the particles [b0, b1). Each b is updated at once; a's pushes are
+  // summed into (sum_x, sum_y) and applied when a's neighbourhood is done, so the
+  // candidates of one particle are independent (no sqrt->div->add chain through a) and
+  // the loop runs at throughput rather than latency.
+  inline void resolve_range(float ax, float ay, float ar, float& sum_x, float& sum_y,
+                            std::uint32_t b0, std::uint32_t b1, float response) {
+    const float ar2 = ar * ar;
+    for (std::uint32_t b = b0; b < b1; ++b) {
+      const float dx = ax - sx_[b];
+      const float dy = ay - sy_[b];
+      const float br = sr_[b];
+      const float br2 = br * br;
+      const float d2 = dx * dx + dy * dy;
+      float fx, fy;
+      if (d2 > 0.0f) [[likely]] {
+        const float s = contact_scale(d2, ar + br, ar2 + br2, response);
+        fx = dx * s;
+        fy = dy * s;
+      } else {
+        // Coincident centres always share a cell, and in sorted order the earlier particle
+        // of a cell has the lower world index.
+        fx = coincident_scale(ar + br, ar2 + br2, response, true);
+        fy = 0.0f;
+      }
+      sum_x += fx * br2;
+      sum_y += fy * br2;
+      sx_[b] -= fx * ar2;
+      sy_[b] -= fy * ar2;
+    }
+  }
+
+  // One strip, bottom row first. The candidate ranges are worked out once per cell: the
+  // rest of the cell plus the cell to the right, and the three cells above, where a
+  // neighbour in the next or previous strip is a separate range.
+  void gauss_seidel_strip(const GridSpec& g, int s, float response) {
+    const int ws = g.strip_width(s);
+    const std::uint32_t base = g.strip_base(s);
+    const bool has_left = s > 0;
+    const bool has_right = s + 1 < g.strips;
+    const std::uint32_t left_base = has_left ? g.strip_base(s - 1) : 0;
+    const std::uint32_t right_base = has_right ? g.strip_base(s + 1) : 0;
+    const int right_ws = has_right ? g.strip_width(s + 1) : 0;
+    const std::uint32_t* st = start_.data();
+    for (int cy = 0; cy < g.rows; ++cy) {
+      const std::uint32_t row = base + static_cast<std::uint32_t>(cy * ws);
+      const bool up = cy + 1 < g.rows;
+      const std::uint32_t row_up = row + static_cast<std::uint32_t>(ws);
+      for (int lx = 0; lx < ws; ++lx) {
+        const std::uint32_t id = row + static_cast<std::uint32_t>(lx);
+        const std::uint32_t a_begin = st[id];
+        const std::uint32_t a_end = st[id + 1];
+        if (a_begin == a_end) continue;
+        // Same row: own cell and the right one are contiguous inside the strip.
+        const bool right_inside = lx + 1 < ws;
+        const std::uint32_t same_end = right_inside ? st[id + 2] : a_end;
+        std::uint32_t ext0 = 0, ext1 = 0;  // right neighbour in the next strip, same row
+        if (!right_inside && has_right) {
+          const std::uint32_t rid = right_base + static_cast<std::uint32_t>(cy * right_ws);
+          ext0 = st[rid];
+          ext1 = st[rid + 1];
+        }
+        // Row above, inside the strip, and the corner cells in neighbouring strips.
+        std::uint32_t up0 = 0, up1 = 0, ul0 = 0, ul1 = 0, ur0 = 0, ur1 = 0;
+        if (up) {
+          const int lo = lx > 0 ? lx - 1 : 0;
+          const int hi = lx + 1 < ws ? lx + 1 : ws - 1;
+          up0 = st[row_up + static_cast<std::uint32_t>(lo)];
+          up1 = st[row_up + static_cast<std::uint32_t>(hi) + 1];
+          if (lx == 0 && has_left) {
+            const std::uint32_t lid =
+                left_base + static_cast<std::uint32_t>((cy + 1) * g.strip_w + g.strip_w - 1);
+            ul0 = st[lid];
+            ul1 = st[lid + 1];
+          }
+          if (lx + 1 == ws && has_right) {
+            const std::uint32_t rid = right_base + static_cast<std::uint32_t>((cy + 1) * right_ws);
+            ur0 = st[rid];
+            ur1 = st[rid + 1];
+          }
+        }
+        for (std::uint32_t a = a_begin; a < a_end; ++a) {
+          const float ax = sx_[a];
+          const float ay = sy_[a];
+          const float ar = sr_[a];
+          float sum_x = 0.0f;
+          float sum_y = 0.0f;
+          resolve_range(ax, ay, ar, sum_x, sum_y, a + 1, same_end, response);
+          resolve_range(ax, ay, ar, sum_x, sum_y, ext0, ext1, response);
+          resolve_range(ax, ay, ar, sum_x, sum_y, ul0, ul1, response);
+          resolve_range(ax, ay, ar, sum_x, sum_y, up0, up1, response);
+          resolve_range(ax, ay, ar, sum_x, sum_y, ur0, ur1, response);
+          sx_[a] = ax + sum_x;
+          sy_[a] = ay + sum_y;
+        }
+      }
+    }
+  }
+
+  void gauss_seidel_pass(const GridSpec& g, float response, ThreadPool& pool) {
+    for (int parity = 0; parity < 2; ++parity) {
+      const std::size_t count = static_cast<std::size_t>((g.strips - parity + 1) / 2);
+      pool.run_chunks(count, [&](std::size_t c) {
+        gauss_seidel_strip(g, static_cast<int>(2 * c) + parity, response);
+      });
+    }
+  }
+
+  // ---- Jacobi ------------------------------------------------------------------------
+  // Range of particles in cells [c0, c1] of row cy, split where the cells change strip.
+  template <class F>
+  void for_row_segments(const GridSpec& g, int c0, int c1, int cy, F&& fn) const {
+    while (c0 <= c1) {
+      const int s = c0 / g.strip_w;
+      const int last = std::min(c1, s * g.strip_w + g.strip_width(s) - 1);
+      fn(start_[g.cell_id(c0, cy)], start_[g.cell_id(last, cy) + 1]);
+      c0 = last + 1;
+    }
+  }
+
+  void jacobi_pass(const GridSpec& g, float response, ThreadPool& pool) {
+    const std::size_t n = sx_.size();
+    jx_.resize(n);
+    jy_.resize(n);
+    pool.parallel_for(n, 2048, [&](std::size_t kb, std::size_t ke, std::size_t) {
+      for (std::size_t k = kb; k < ke; ++k) {
+        const std::uint32_t a = static_cast<std::uint32_t>(k);
+        const std::uint32_t ia = order_[a];
+        const float ax = sx_[a];
+        const float ay = sy_[a];
+        const float ar = sr_[a];
+        int cx = 0;
+        int cy = 0;
+        g.cell_coords(key_[ia], cx, cy);  // the cell it was sorted into, so pairs are symmetric
+        float cxs = 0.0f;
+        float cys = 0.0f;
+        for (int yy = std::max(cy - 1, 0); yy <= std::min(cy + 1, g.rows - 1); ++yy) {
+          for_row_segments(g, std::max(cx - 1, 0), std::min(cx + 1, g.cols - 1), yy,
+                           [&](std::uint32_t b0, std::uint32_t b1) {
+                             for (std::uint32_t b = b0; b < b1; ++b) {
+                               if (b == a) continue;
+                               float px, py;
+                               contact_push_a(ax, ay, ar, sx_[b], sy_[b], sr_[b], response,
+                                              ia < order_[b], px, py);
+                               cxs += px;
+                               cys += py;
+                             }
+                           });
+        }
+        jx_[a] = ax + cxs;
+        jy_[a] = ay + cys;
+      }
+    });
+    sx_.swap(jx_);
+    sy_.swap(jy_);
+  }
+
+  std::vector<std::uint32_t> key_, order_, tmp_, start_, bucket_count_, strip_begin_;
+  std::vector<std::uint32_t> col_base_, col_ws_;
+  int tables_rows_ = -1;
+  int tables_strip_w_ = -1;
+  std::vector<float> sx_, sy_, sr_, jx_, jy_;
+};
+
+}  // namespace
+
+std::unique_ptr<Solver> make_grid_solver() { return std::make_unique<GridSolver>(); }
+
+}  // namespace spatia::particles

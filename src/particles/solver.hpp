@@ -1,0 +1,76 @@
+// solver.hpp — internal interface of the collision backends (one per backend).
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+
+#include "spatia/core/thread_pool.hpp"
+#include "spatia/particles/world.hpp"
+
+namespace spatia::particles {
+
+/// The uniform grid over the world bounds. Cells are numbered strip-major: the columns are
+/// cut into vertical strips of `strip_w` columns (the last may be narrower), and a strip's
+/// cells are contiguous, row by row from the bottom. Strips of the same parity never touch
+/// the same particles in the Gauss-Seidel pass, so they run in parallel.
+struct GridSpec {
+  Box2 bounds{};
+  int cols = 1;
+  int rows = 1;
+  float inv_w = 1.0f;  // cells per world unit, across
+  float inv_h = 1.0f;  // and up
+  int strip_w = 2;
+  int strips = 1;
+
+  static GridSpec make(const Box2& bounds, int cols, int rows);
+  int strip_width(int s) const { return s + 1 < strips ? strip_w : cols - s * strip_w; }
+  std::uint32_t strip_base(int s) const {
+    return static_cast<std::uint32_t>(s) * static_cast<std::uint32_t>(strip_w) *
+           static_cast<std::uint32_t>(rows);
+  }
+  std::uint32_t cell_id(int cx, int cy) const {
+    const int s = cx / strip_w;
+    return strip_base(s) + static_cast<std::uint32_t>(cy * strip_width(s) + (cx - s * strip_w));
+  }
+  void cell_coords(std::uint32_t id, int& cx, int& cy) const {
+    const int s = static_cast<int>(id / strip_base(1));
+    const int local = static_cast<int>(id - strip_base(s));
+    const int ws = strip_width(s);
+    cy = local / ws;
+    cx = s * strip_w + local % ws;
+  }
+  std::uint32_t cells() const {
+    return static_cast<std::uint32_t>(cols) * static_cast<std::uint32_t>(rows);
+  }
+  /// Cell column of x, clamped into the grid (clamping keeps neighbours neighbours, so
+  /// particles outside the bounds are still paired correctly).
+  int col_of(float x) const { return clamp_cell((x - bounds.lo.x) * inv_w, cols); }
+  int row_of(float y) const { return clamp_cell((y - bounds.lo.y) * inv_h, rows); }
+
+ private:
+  static int clamp_cell(float f, int n) {
+    if (!(f >= 0.0f)) return 0;  // also NaN
+    if (f >= static_cast<float>(n)) return n - 1;
+    const int c = static_cast<int>(f);
+    return c < n ? c : n - 1;
+  }
+};
+
+class Solver {
+ public:
+  virtual ~Solver() = default;
+  virtual Backend backend() const = 0;
+  /// Resolves the collisions of one substep (def.iterations passes) on p.x / p.y.
+  virtual void collide(ParticleArrays& p, const WorldDef& def, const GridSpec& grid,
+                       ThreadPool& pool, StepStats& stats) = 0;
+  /// Heap bytes of the solver's own buffers.
+  virtual std::size_t heap_bytes() const = 0;
+};
+
+std::unique_ptr<Solver> make_naive_solver();
+std::unique_ptr<Solver> make_grid_solver();
+/// CUDA backends; nullptr when CUDA is not built.
+std::unique_ptr<Solver> make_gpu_solver(Backend backend);
+
+}  // namespace spatia::particles

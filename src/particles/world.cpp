@@ -1,0 +1,305 @@
+#include "spatia/particles/world.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "solver.hpp"
+#include "spatia/core/timer.hpp"
+
+namespace spatia::particles {
+
+WorldDef default_world_def() {
+  WorldDef d;
+  d.grid_cols = 300;
+  d.grid_rows = 300;
+  return d;
+}
+
+namespace {
+
+bool finite(float v) { return std::isfinite(v); }
+
+std::unique_ptr<Solver> make_solver(Backend b) {
+  switch (b) {
+    case Backend::naive:
+      return make_naive_solver();
+    case Backend::grid:
+      return make_grid_solver();
+    default:
+      return make_gpu_solver(b);
+  }
+}
+
+// Grid size that a world uses: the user's, or cells of one largest diameter.
+void resolve_grid(const WorldDef& def, float max_radius, int& cols, int& rows) {
+  cols = def.grid_cols;
+  rows = def.grid_rows;
+  if (cols > 0 && rows > 0) return;
+  const float cell = std::max(2.0f * max_radius, 1e-6f);
+  const double c = std::floor(static_cast<double>(def.bounds.width()) / cell);
+  const double r = std::floor(static_cast<double>(def.bounds.height()) / cell);
+  // Keep the automatic grid within the cell budget (cells only grow, which stays correct).
+  const double scale = std::max(1.0, std::sqrt(c * r / static_cast<double>(World::kMaxGridCells)));
+  cols = static_cast<int>(std::clamp(c / scale, 1.0, 1e9));
+  rows = static_cast<int>(std::clamp(r / scale, 1.0, 1e9));
+}
+
+Status check_grid(const WorldDef& def, int cols, int rows, float max_radius) {
+  if (cols < 0 || rows < 0 || (cols == 0) != (rows == 0)) {
+    return invalid_input(
+        fmt::format("grid {}x{}: both sizes must be positive, or both 0 (automatic)", cols, rows));
+  }
+  if (cols == 0) return {};
+  const long long cells = static_cast<long long>(cols) * rows;
+  if (cells > World::kMaxGridCells) {
+    return resource_error(fmt::format(
+        "grid {}x{} has {} cells; at most {} fit the grid's memory budget ({} MiB of cell "
+        "starts)",
+        cols, rows, cells, World::kMaxGridCells, (World::kMaxGridCells * 4) >> 20));
+  }
+  const float cw = def.bounds.width() / static_cast<float>(cols);
+  const float ch = def.bounds.height() / static_cast<float>(rows);
+  if (std::min(cw, ch) < 2.0f * max_radius) {
+    return invalid_input(fmt::format(
+        "grid {}x{} has cells of {:.6g}x{:.6g}, smaller than the largest particle diameter "
+        "{:.6g}; use a coarser grid (at most {}x{}) or 0x0 for automatic",
+        cols, rows, cw, ch, 2.0f * max_radius,
+        static_cast<int>(def.bounds.width() / (2.0f * max_radius)),
+        static_cast<int>(def.bounds.height() / (2.0f * max_radius))));
+  }
+  return {};
+}
+
+}  // namespace
+
+Status validate(const WorldDef& d) {
+  auto bad = [](std::string what) { return Status(invalid_input(std::move(what))); };
+  if (!finite(d.bounds.lo.x) || !finite(d.bounds.lo.y) || !finite(d.bounds.hi.x) ||
+      !finite(d.bounds.hi.y) || !(d.bounds.width() > 0.0f) || !(d.bounds.height() > 0.0f)) {
+    return bad("bounds: must be finite with lo < hi on both axes");
+  }
+  if (!finite(d.gravity.x) || !finite(d.gravity.y)) return bad("gravity: must be finite");
+  if (!(d.dt > 0.0f) || !finite(d.dt)) return bad(fmt::format("dt: {} must be > 0", d.dt));
+  if (d.substeps < 1 || d.substeps > 1000) {
+    return bad(fmt::format("substeps: {} must be in 1..1000", d.substeps));
+  }
+  if (!(d.response > 0.0f && d.response <= 1.0f)) {
+    return bad(fmt::format("response: {} must be in (0, 1]", d.response));
+  }
+  if (!(d.max_speed > 0.0f) || !finite(d.max_speed)) {
+    return bad(fmt::format("max_speed: {} must be > 0", d.max_speed));
+  }
+  if (!(d.damping >= 0.0f) || !finite(d.damping)) {
+    return bad(fmt::format("damping: {} must be >= 0", d.damping));
+  }
+  if (d.iterations < 1 || d.iterations > 100) {
+    return bad(fmt::format("iterations: {} must be in 1..100", d.iterations));
+  }
+  return check_grid(d, d.grid_cols, d.grid_rows, 0.0f);
+}
+
+World::World() = default;
+World::World(World&&) noexcept = default;
+World& World::operator=(World&&) noexcept = default;
+World::~World() = default;
+
+Result<World> World::create(const WorldDef& def) {
+  if (Status s = validate(def); !s) return s.error();
+  World w;
+  w.def_ = def;
+  if (Status s = w.set_backend(def.backend); !s) return s.error();
+  return w;
+}
+
+Status World::set_backend(Backend backend) {
+  auto solver = make_solver(backend);
+  if (!solver) {
+    return Error{ErrorCode::unsupported,
+                 fmt::format("backend '{}' is not available in this build (built without CUDA)",
+                             backend_name(backend))};
+  }
+  solver_ = std::move(solver);
+  def_.backend = backend;
+  return {};
+}
+
+Status World::set_grid(int cols, int rows) {
+  if (Status s = check_grid(def_, cols, rows, max_radius_); !s) return s;
+  def_.grid_cols = cols;
+  def_.grid_rows = rows;
+  return {};
+}
+
+Status World::set_params(const WorldDef& def) {
+  WorldDef next = def;
+  next.bounds = def_.bounds;        // the container does not change under live particles
+  next.container = def_.container;
+  if (Status s = validate(next); !s) return s;
+  if (Status s = check_grid(next, next.grid_cols, next.grid_rows, max_radius_); !s) return s;
+  const Backend backend = next.backend;
+  next.backend = def_.backend;
+  def_ = next;
+  if (backend != def_.backend) return set_backend(backend);
+  return {};
+}
+
+int World::grid_cols() const {
+  int c, r;
+  resolve_grid(def_, max_radius_, c, r);
+  return c;
+}
+
+int World::grid_rows() const {
+  int c, r;
+  resolve_grid(def_, max_radius_, c, r);
+  return r;
+}
+
+Status World::add(Vec2 pos, float radius, Vec2 velocity) {
+  if (!finite(pos.x) || !finite(pos.y) || !finite(velocity.x) || !finite(velocity.y) ||
+      !finite(radius)) {
+    return invalid_input(fmt::format("particle ({}, {}) r={} v=({}, {}): values must be finite",
+                                     pos.x, pos.y, radius, velocity.x, velocity.y));
+  }
+  if (!(radius > 0.0f)) return invalid_input(fmt::format("radius {} must be > 0", radius));
+  const Box2& b = def_.bounds;
+  const float half_min = 0.5f * std::min(b.width(), b.height());
+  if (radius > half_min) {
+    return invalid_input(fmt::format("radius {} does not fit in the container", radius));
+  }
+  if (radius > max_radius_) {
+    if (Status s = check_grid(def_, def_.grid_cols, def_.grid_rows, radius); !s) return s;
+  }
+  const float hh = h();
+  p_.x.push_back(pos.x);
+  p_.y.push_back(pos.y);
+  p_.px.push_back(pos.x - velocity.x * hh);
+  p_.py.push_back(pos.y - velocity.y * hh);
+  p_.ax.push_back(0.0f);
+  p_.ay.push_back(0.0f);
+  p_.r.push_back(radius);
+  max_radius_ = std::max(max_radius_, radius);
+  return {};
+}
+
+void World::clear() {
+  p_ = ParticleArrays{};
+  max_radius_ = 0.0f;
+}
+
+void World::reserve(std::size_t n) {
+  for (auto* v : {&p_.x, &p_.y, &p_.px, &p_.py, &p_.ax, &p_.ay, &p_.r}) v->reserve(n);
+}
+
+double World::bytes_per_particle() const {
+  if (p_.size() == 0) return 0.0;
+  std::size_t bytes = 0;
+  for (const auto* v : {&p_.x, &p_.y, &p_.px, &p_.py, &p_.ax, &p_.ay, &p_.r})
+    bytes += v->capacity() * sizeof(float);
+  if (solver_) bytes += solver_->heap_bytes();
+  return static_cast<double>(bytes) / static_cast<double>(p_.size());
+}
+
+void World::step(ThreadPool& pool) {
+  stats_ = StepStats{};
+  for (int s = 0; s < def_.substeps; ++s) substep_impl(pool);
+}
+
+void World::substep(ThreadPool& pool) {
+  stats_ = StepStats{};
+  substep_impl(pool);
+}
+
+void World::substep_impl(ThreadPool& pool) {
+  Stopwatch sw;
+  integrate(pool);
+  stats_.integrate_s += sw.seconds();
+  int cols, rows;
+  resolve_grid(def_, max_radius_, cols, rows);
+  const GridSpec grid = GridSpec::make(def_.bounds, cols, rows);
+  solver_->collide(p_, def_, grid, pool, stats_);
+  sw.reset();
+  apply_boundary(pool);
+  stats_.boundary_s += sw.seconds();
+}
+
+void World::integrate(ThreadPool& pool) {
+  const float hh = h();
+  const float keep = 1.0f / (1.0f + def_.damping * hh);
+  const float vmax = def_.max_speed * hh;  // per-substep displacement limit
+  const float vmax2 = vmax * vmax;
+  const float gx = def_.gravity.x;
+  const float gy = def_.gravity.y;
+  const float h2 = hh * hh;
+  pool.parallel_for(p_.size(), 8192, [&](std::size_t b, std::size_t e, std::size_t) {
+    float* x = p_.x.data();
+    float* y = p_.y.data();
+    float* px = p_.px.data();
+    float* py = p_.py.data();
+    const float* ax = p_.ax.data();
+    const float* ay = p_.ay.data();
+    for (std::size_t i = b; i < e; ++i) {
+      float vx = (x[i] - px[i]) * keep;
+      float vy = (y[i] - py[i]) * keep;
+      const float v2 = vx * vx + vy * vy;
+      // Branch-free clamp (vectorises): scale = min(1, vmax / |v|).
+      const float s = v2 > vmax2 ? vmax / std::sqrt(v2) : 1.0f;
+      vx *= s;
+      vy *= s;
+      px[i] = x[i];
+      py[i] = y[i];
+      x[i] += vx + (gx + ax[i]) * h2;
+      y[i] += vy + (gy + ay[i]) * h2;
+    }
+  });
+}
+
+void World::apply_boundary(ThreadPool& pool) {
+  const Box2 b = def_.bounds;
+  const bool circle = def_.container == Container::circle;
+  const float cx = 0.5f * (b.lo.x + b.hi.x);
+  const float cy = 0.5f * (b.lo.y + b.hi.y);
+  const float big_r = 0.5f * std::min(b.width(), b.height());
+  const float vmax = def_.max_speed * h();
+  const float vmax2 = vmax * vmax;
+  pool.parallel_for(p_.size(), 8192, [&](std::size_t s, std::size_t e, std::size_t) {
+    float* x = p_.x.data();
+    float* y = p_.y.data();
+    float* px = p_.px.data();
+    float* py = p_.py.data();
+    const float* rad = p_.r.data();
+    for (std::size_t i = s; i < e; ++i) {
+      const float r = rad[i];
+      float nx = x[i];
+      float ny = y[i];
+      if (circle) {
+        const float dx = nx - cx;
+        const float dy = ny - cy;
+        const float lim = big_r - r;
+        const float d2 = dx * dx + dy * dy;
+        if (d2 > lim * lim) {
+          const float k = lim / std::sqrt(d2);
+          nx = cx + dx * k;
+          ny = cy + dy * k;
+        }
+      } else {
+        nx = std::clamp(nx, b.lo.x + r, b.hi.x - r);
+        ny = std::clamp(ny, b.lo.y + r, b.hi.y - r);
+      }
+      x[i] = nx;
+      y[i] = ny;
+      // The speed limit holds at the end of every substep, collision pushes included:
+      // a deep overlap is still removed, but cannot turn into a velocity above max_speed.
+      const float vx = nx - px[i];
+      const float vy = ny - py[i];
+      const float v2 = vx * vx + vy * vy;
+      const float k = v2 > vmax2 ? vmax / std::sqrt(v2) : 1.0f;
+      px[i] = nx - vx * k;
+      py[i] = ny - vy * k;
+    }
+  });
+}
+
+}  // namespace spatia::particles
