@@ -1,1 +1,7 @@
-
+find_package(benchmark QUIET)
+if(benchmark_FOUND)
+  add_executable(bench_particles_micro micro_particles.cpp)
+  target_link_libraries(bench_particles_micro PRIVATE spatia_particles spatia_scenes benchmark::benchmark spatia_warnings)
+else()
+  message(STATUS "Google Benchmark not found: micro benchmarks skipped")
+endif()

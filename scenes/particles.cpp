@@ -43,7 +43,7 @@ float pick_radius(Rng& rng, float r, float rmax) {
 
 }  // namespace
 
-std::size_t RainEmitter::emit(World& world) {
+Result<std::size_t> RainEmitter::emit(World& world) {
   const Box2 b = world.def().bounds;
   const float rm = std::max(radius, radius_max);
   const float pitch = 2.4f * rm;
@@ -57,17 +57,21 @@ std::size_t RainEmitter::emit(World& world) {
     const float jitter = static_cast<float>(rng.uniform(-0.15, 0.15)) * rm;
     const float x = b.lo.x + rm + pitch * (static_cast<float>(k) + 0.5f) + jitter;
     const float y = b.hi.y - rm;
-    if (world.add({x, y}, r, {0.0f, -speed})) ++added;
+    if (Status s = world.add({x, y}, r, {0.0f, -speed}); !s) return s.error();
+    ++added;
   }
   state = rng.next();
   remaining -= count;
   return added;
 }
 
-void ParticleSceneState::step(ThreadPool& pool) {
-  for (auto& e : emitters)
-    if (e.remaining > 0) e.emit(world);
+Status ParticleSceneState::step(ThreadPool& pool) {
+  for (auto& e : emitters) {
+    if (e.remaining == 0) continue;
+    if (auto added = e.emit(world); !added) return added.error();
+  }
   world.step(pool);
+  return {};
 }
 
 bool ParticleSceneState::emitting() const {
@@ -98,6 +102,9 @@ Result<ParticleSceneState> make_particle_scene(const ParticleSceneDef& s, const 
   auto world = World::create(wd);
   if (!world) return world.error();
   World& w = *world;
+  if (Status ok = w.check_radius(rmax); !ok) {
+    return invalid_input(fmt::format("scene {}: {}", particle_scene_name(s.scene), ok.error().message));
+  }
   w.reserve(s.n);
   Rng rng(s.seed);
   const Box2 b = wd.bounds;

@@ -1,1 +1,37 @@
+find_package(GTest QUIET)
+if(NOT GTest_FOUND)
+  if(SPATIA_GTEST_SOURCE_DIR)
+    set(INSTALL_GTEST OFF CACHE BOOL "" FORCE)
+    add_subdirectory(${SPATIA_GTEST_SOURCE_DIR} ${CMAKE_BINARY_DIR}/googletest EXCLUDE_FROM_ALL)
+    add_library(GTest::gtest_main ALIAS gtest_main)
+    add_library(GTest::gmock ALIAS gmock)
+  else()
+    message(FATAL_ERROR "GoogleTest not found: install googletest/libgtest-dev or set SPATIA_GTEST_SOURCE_DIR")
+  endif()
+endif()
+include(GoogleTest)
 
+# One executable per area; `threads` in a test's name marks what TSan runs.
+function(spatia_test name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE spatia_particles spatia_scenes fmt::fmt GTest::gtest_main GTest::gmock spatia_warnings)
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/src)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+endfunction()
+
+spatia_test(test_core core/test_thread_pool.cpp)
+spatia_test(test_particles_csv particles/test_csv.cpp)
+spatia_test(test_particles_pairs particles/test_pairs.cpp)
+spatia_test(test_particles_world particles/test_world.cpp)
+
+if(SPATIA_BUILD_CLI)
+  spatia_test(test_cli cli/test_cli.cpp)
+  target_compile_definitions(test_cli PRIVATE SPATIA_EXE="$<TARGET_FILE:spatia>"
+                                              SPATIA_TEST_TMP="${CMAKE_BINARY_DIR}/test_tmp")
+  add_dependencies(test_cli spatia)
+endif()
+
+# The fuzz target's entry point, replayed on its corpus with the normal compiler.
+add_executable(fuzz_csv_replay ${PROJECT_SOURCE_DIR}/fuzz/csv_fuzz.cpp ${PROJECT_SOURCE_DIR}/fuzz/replay_main.cpp)
+target_link_libraries(fuzz_csv_replay PRIVATE spatia_particles spatia_warnings)
+add_test(NAME fuzz_csv_corpus COMMAND fuzz_csv_replay ${PROJECT_SOURCE_DIR}/fuzz/corpus/csv)

@@ -105,11 +105,13 @@ Result<RunResult> run_one(const BenchArgs& a, const RunSpec& spec) {
   // Pour until every particle is in (seed scene), then warm up, then time.
   int fill = 0;
   while (st->emitting()) {
-    st->step(pool);
+    if (Status s = st->step(pool); !s) return s.error();
     ++fill;
   }
   r.fill_frames = fill;
-  for (int f = 0; f < spec.warmup; ++f) st->step(pool);
+  for (int f = 0; f < spec.warmup; ++f) {
+    if (Status s = st->step(pool); !s) return s.error();
+  }
   std::vector<double> ms;
   std::vector<particles::StepStats> phases;
   ms.reserve(static_cast<std::size_t>(spec.frames));

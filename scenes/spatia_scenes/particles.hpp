@@ -40,16 +40,17 @@ struct RainEmitter {
   float radius_max = 0.0f;
   float speed = 1.0f;  // world units / s downward
   std::uint64_t state = 1;
-  /// Adds one frame's row (as many as fit and remain). Returns the count added.
-  std::size_t emit(particles::World& world);
+  /// Adds one frame's row (as many as fit and remain). Returns the count added, or the
+  /// world's error if a particle is refused (nothing is dropped silently).
+  Result<std::size_t> emit(particles::World& world);
 };
 
 /// A world plus whatever keeps adding to it.
 struct ParticleSceneState {
   particles::World world;
   std::vector<RainEmitter> emitters;
-  /// Emits, then steps one frame.
-  void step(ThreadPool& pool);
+  /// Emits, then steps one frame. Fails only if an emitter's particle is refused.
+  Status step(ThreadPool& pool);
   bool emitting() const;
 };
 

@@ -141,10 +141,10 @@ Result<Circles> parse_circles_csv(std::string_view text, const std::string& sour
 Result<Circles> read_circles_csv(const std::string& path) {
   std::error_code ec;
   if (std::filesystem::is_directory(path, ec)) {
-    return Error{ErrorCode::io, fmt::format("{}: is a directory, not a CSV file", path)};
+    return invalid_input(fmt::format("{}: is a directory, not a CSV file", path));
   }
   std::ifstream in(path, std::ios::binary);
-  if (!in) return Error{ErrorCode::io, fmt::format("{}: cannot open for reading", path)};
+  if (!in) return invalid_input(fmt::format("{}: cannot open for reading", path));
   std::ostringstream ss;
   ss << in.rdbuf();
   if (in.bad()) return Error{ErrorCode::io, fmt::format("{}: read error", path)};

@@ -82,7 +82,9 @@ std::vector<Pair> pairs_grid(const Circles& c, ThreadPool& pool) {
   const int rows = one_cell ? 1 : static_cast<int>(dims(cell, h));
   const double inv = one_cell ? 0.0 : 1.0 / cell;
   auto coord = [&](double v, double lo, int count) {
+    if (one_cell) return 0;
     const double f = std::floor((v - lo) * inv);
+    if (!(f >= 0.0)) return 0;
     return static_cast<int>(std::clamp(f, 0.0, static_cast<double>(count - 1)));
   };
   const std::size_t cells = static_cast<std::size_t>(cols) * static_cast<std::size_t>(rows);

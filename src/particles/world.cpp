@@ -54,7 +54,7 @@ Status check_grid(const WorldDef& def, int cols, int rows, float max_radius) {
   if (cols == 0) return {};
   const long long cells = static_cast<long long>(cols) * rows;
   if (cells > World::kMaxGridCells) {
-    return resource_error(fmt::format(
+    return invalid_input(fmt::format(
         "grid {}x{} has {} cells; at most {} fit the grid's memory budget ({} MiB of cell "
         "starts)",
         cols, rows, cells, World::kMaxGridCells, (World::kMaxGridCells * 4) >> 20));
@@ -163,15 +163,7 @@ Status World::add(Vec2 pos, float radius, Vec2 velocity) {
     return invalid_input(fmt::format("particle ({}, {}) r={} v=({}, {}): values must be finite",
                                      pos.x, pos.y, radius, velocity.x, velocity.y));
   }
-  if (!(radius > 0.0f)) return invalid_input(fmt::format("radius {} must be > 0", radius));
-  const Box2& b = def_.bounds;
-  const float half_min = 0.5f * std::min(b.width(), b.height());
-  if (radius > half_min) {
-    return invalid_input(fmt::format("radius {} does not fit in the container", radius));
-  }
-  if (radius > max_radius_) {
-    if (Status s = check_grid(def_, def_.grid_cols, def_.grid_rows, radius); !s) return s;
-  }
+  if (Status s = check_radius(radius); !s) return s;
   const float hh = h();
   p_.x.push_back(pos.x);
   p_.y.push_back(pos.y);
@@ -181,6 +173,19 @@ Status World::add(Vec2 pos, float radius, Vec2 velocity) {
   p_.ay.push_back(0.0f);
   p_.r.push_back(radius);
   max_radius_ = std::max(max_radius_, radius);
+  return {};
+}
+
+Status World::check_radius(float radius) const {
+  if (!(radius > 0.0f) || !finite(radius)) {
+    return invalid_input(fmt::format("radius {} must be > 0 and finite", radius));
+  }
+  const Box2& b = def_.bounds;
+  const float half_min = 0.5f * std::min(b.width(), b.height());
+  if (radius > half_min) {
+    return invalid_input(fmt::format("radius {} does not fit in the container", radius));
+  }
+  if (radius > max_radius_) return check_grid(def_, def_.grid_cols, def_.grid_rows, radius);
   return {};
 }
 

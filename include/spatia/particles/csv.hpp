@@ -17,7 +17,8 @@ namespace spatia::particles {
 /// r <= 0. An empty input is an error; a header with no rows is zero circles.
 Result<Circles> parse_circles_csv(std::string_view text, const std::string& source);
 
-/// Reads a file and parses it; a file that cannot be read is an io error naming its path.
+/// Reads a file and parses it; a file that cannot be opened is an invalid_input error
+/// naming its path (a bad argument), a read failure midway an io error.
 Result<Circles> read_circles_csv(const std::string& path);
 
 }  // namespace spatia::particles

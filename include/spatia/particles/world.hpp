@@ -50,7 +50,6 @@ struct WorldDef {
   /// Uniform grid cells across and up the bounds; 0 = automatic (cell = largest diameter).
   int grid_cols = 0;
   int grid_rows = 0;
-  /// Collision passes per substep. Default 2: one Gauss-Seidel pass at response 1 lets
   /// Collision passes per substep. Default 2: a single Gauss-Seidel pass at response 1
   /// lets tall piles (60+ rows) pump energy and burst; two keep them at rest.
   int iterations = 2;
@@ -98,6 +97,10 @@ class World {
   /// Fails (and adds nothing) on a non-finite value, radius <= 0, a particle that does not
   /// fit in the container, or one too large for a user-set grid.
   Status add(Vec2 pos, float radius, Vec2 velocity = {});
+
+  /// Whether a particle of this radius could be added: it fits the container and a
+  /// user-set grid's cells. add() runs the same check.
+  Status check_radius(float radius) const;
 
   /// Advances one frame (def().substeps substeps) using `pool` for the parallel passes.
   void step(ThreadPool& pool);

@@ -1,0 +1,44 @@
+// Micro benchmarks (Google Benchmark) of the pieces of one substep. The study's figures
+// come from `spatia particles bench`; these are for looking at one piece at a time.
+#include <benchmark/benchmark.h>
+
+#include "spatia/particles/pairs.hpp"
+#include "spatia/particles/world.hpp"
+#include "spatia_scenes/particles.hpp"
+
+namespace {
+
+using namespace spatia;
+
+void BM_GridSubstepLattice(benchmark::State& state) {
+  scenes::ParticleSceneDef sd;
+  sd.scene = scenes::ParticleScene::lattice;
+  sd.n = static_cast<std::size_t>(state.range(0));
+  particles::WorldDef d = particles::default_world_def();
+  d.solver = state.range(2) ? particles::SolverMode::jacobi : particles::SolverMode::gauss_seidel;
+  auto st = scenes::make_particle_scene(sd, d);
+  ThreadPool pool(static_cast<int>(state.range(1)));
+  for (int f = 0; f < 60; ++f) st->world.step(pool);
+  for (auto _ : state) st->world.substep(pool);
+  state.SetItemsProcessed(state.iterations() * state.range(0));
+}
+BENCHMARK(BM_GridSubstepLattice)->Args({100000, 1, 0})->Args({100000, 2, 0})->Args({100000, 1, 1})
+    ->Unit(benchmark::kMillisecond);
+
+void BM_PairsGrid(benchmark::State& state) {
+  scenes::Rng rng(1);
+  particles::Circles c;
+  for (int i = 0; i < state.range(0); ++i) {
+    c.x.push_back(rng.uniform(-1, 1));
+    c.y.push_back(rng.uniform(-1, 1));
+    c.r.push_back(0.003);
+  }
+  ThreadPool pool(1);
+  for (auto _ : state) benchmark::DoNotOptimize(particles::find_pairs(c, particles::Backend::grid, pool));
+  state.SetItemsProcessed(state.iterations() * state.range(0));
+}
+BENCHMARK(BM_PairsGrid)->Arg(100000)->Unit(benchmark::kMillisecond);
+
+}  // namespace
+
+BENCHMARK_MAIN();

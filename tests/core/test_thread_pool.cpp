@@ -1,0 +1,56 @@
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <numeric>
+#include <vector>
+
+#include "spatia/core/thread_pool.hpp"
+#include "spatia/core/timer.hpp"
+
+namespace spatia {
+namespace {
+
+TEST(ThreadPool, threads_run_every_chunk_exactly_once) {
+  for (int threads : {1, 2, 3, 8}) {
+    ThreadPool pool(threads);
+    EXPECT_EQ(pool.size(), threads);
+    for (std::size_t chunks : {0u, 1u, 2u, 7u, 100u}) {
+      std::vector<std::atomic<int>> hits(chunks);
+      pool.run_chunks(chunks, [&](std::size_t c) { hits[c].fetch_add(1); });
+      for (std::size_t c = 0; c < chunks; ++c) EXPECT_EQ(hits[c].load(), 1) << c;
+    }
+  }
+}
+
+TEST(ThreadPool, threads_parallel_for_partitions_the_range) {
+  for (int threads : {1, 2, 4}) {
+    ThreadPool pool(threads);
+    for (std::size_t n : {0u, 1u, 5u, 1000u, 12345u}) {
+      std::vector<int> seen(n, 0);
+      pool.parallel_for(n, 16, [&](std::size_t b, std::size_t e, std::size_t) {
+        ASSERT_LE(b, e);
+        ASSERT_LE(e, n);
+        for (std::size_t i = b; i < e; ++i) seen[i] += 1;
+      });
+      for (std::size_t i = 0; i < n; ++i) ASSERT_EQ(seen[i], 1) << "n=" << n << " i=" << i;
+    }
+  }
+}
+
+TEST(ThreadPool, threads_pool_is_reusable_many_times) {
+  ThreadPool pool(3);
+  std::atomic<long> sum{0};
+  for (int rep = 0; rep < 2000; ++rep) {
+    pool.run_chunks(5, [&](std::size_t c) { sum += static_cast<long>(c); });
+  }
+  EXPECT_EQ(sum.load(), 2000L * 10);
+}
+
+TEST(Timer, median_of_odd_and_even_samples) {
+  EXPECT_EQ(median({}), 0.0);
+  EXPECT_EQ(median({3.0, 1.0, 2.0}), 2.0);
+  EXPECT_EQ(median({4.0, 1.0, 3.0, 2.0}), 2.5);
+}
+
+}  // namespace
+}  // namespace spatia

@@ -1,0 +1,375 @@
+// The particle world: validity first, then each backend against the simple one, then the
+// invariants of long runs (no NaN, nobody leaves, speed limit held, piles settle).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "spatia/particles/stats.hpp"
+#include "spatia/particles/world.hpp"
+#include "spatia_scenes/particles.hpp"
+
+namespace spatia::particles {
+namespace {
+
+using scenes::Rng;
+
+World make(WorldDef def = default_world_def()) {
+  auto w = World::create(def);
+  EXPECT_TRUE(w.ok()) << (w.ok() ? "" : w.error().message);
+  return std::move(w).value();
+}
+
+bool contains(const Status& s, const std::string& part) {
+  return !s.ok() && s.error().message.find(part) != std::string::npos;
+}
+
+// A def whose substeps only resolve collisions: no gravity, no damping, no speed limit.
+WorldDef collide_only(Backend b, SolverMode mode = SolverMode::gauss_seidel) {
+  WorldDef d = default_world_def();
+  d.gravity = {0.0f, 0.0f};
+  d.damping = 0.0f;
+  d.max_speed = 1e6f;
+  d.iterations = 1;
+  d.backend = b;
+  d.solver = mode;
+  d.grid_cols = 0;
+  d.grid_rows = 0;
+  return d;
+}
+
+// Four float ulps at magnitude 1: positions here are within [-1, 1].
+constexpr double kFewUlps = 4.0 * 1.1920929e-7;
+
+double max_abs_diff(const World& a, const World& b) {
+  double m = 0.0;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    m = std::max(m, std::abs(static_cast<double>(a.particles().x[i]) - b.particles().x[i]));
+    m = std::max(m, std::abs(static_cast<double>(a.particles().y[i]) - b.particles().y[i]));
+  }
+  return m;
+}
+
+// ---- validity ----
+TEST(World, rejects_bad_defs) {
+  auto bad = [](auto edit, const char* field) {
+    WorldDef d = default_world_def();
+    edit(d);
+    Status s = validate(d);
+    EXPECT_TRUE(contains(s, field)) << field << ": " << (s.ok() ? "accepted" : s.error().message);
+    EXPECT_FALSE(World::create(d).ok());
+  };
+  bad([](WorldDef& d) { d.substeps = 0; }, "substeps");
+  bad([](WorldDef& d) { d.response = 1.5f; }, "response");
+  bad([](WorldDef& d) { d.response = 0.0f; }, "response");
+  bad([](WorldDef& d) { d.dt = -1.0f; }, "dt");
+  bad([](WorldDef& d) { d.gravity.y = NAN; }, "gravity");
+  bad([](WorldDef& d) { d.bounds.hi.x = -2.0f; }, "bounds");
+  bad([](WorldDef& d) { d.iterations = 0; }, "iterations");
+  bad([](WorldDef& d) { d.damping = -1.0f; }, "damping");
+  bad([](WorldDef& d) { d.max_speed = 0.0f; }, "max_speed");
+  bad([](WorldDef& d) { d.grid_cols = 5; d.grid_rows = 0; }, "grid 5x0");
+  bad([](WorldDef& d) { d.grid_cols = 100000; d.grid_rows = 100000; }, "cells");
+}
+
+TEST(World, add_rejects_bad_particles_and_adds_nothing) {
+  World w = make();
+  EXPECT_TRUE(contains(w.add({NAN, 0.0f}, 0.003f), "finite"));
+  EXPECT_TRUE(contains(w.add({0.0f, 0.0f}, 0.0f), "radius 0"));
+  EXPECT_TRUE(contains(w.add({0.0f, 0.0f}, -1.0f), "radius -1"));
+  EXPECT_TRUE(contains(w.add({0.0f, 0.0f}, 5.0f), "does not fit"));
+  EXPECT_TRUE(contains(w.add({0.0f, 0.0f}, 0.003f, {INFINITY, 0.0f}), "finite"));
+  // 300x300 cells are 0.00667 wide: a particle of diameter 0.01 does not fit a cell.
+  EXPECT_TRUE(contains(w.add({0.0f, 0.0f}, 0.005f), "smaller than the largest particle diameter"));
+  EXPECT_EQ(w.size(), 0u);
+  EXPECT_TRUE(w.add({0.0f, 0.0f}, 0.003f).ok());
+  EXPECT_EQ(w.size(), 1u);
+}
+
+TEST(World, set_grid_checks_cell_size_and_memory) {
+  World w = make();
+  ASSERT_TRUE(w.add({0.0f, 0.0f}, 0.003f).ok());
+  EXPECT_TRUE(contains(w.set_grid(400, 400), "smaller than the largest particle diameter"));
+  EXPECT_TRUE(contains(w.set_grid(70000, 70000), "cells"));
+  EXPECT_TRUE(contains(w.set_grid(-1, 3), "grid -1x3"));
+  EXPECT_EQ(w.grid_cols(), 300);
+  EXPECT_TRUE(w.set_grid(100, 50).ok());
+  EXPECT_EQ(w.grid_cols(), 100);
+  EXPECT_EQ(w.grid_rows(), 50);
+  EXPECT_TRUE(w.set_grid(0, 0).ok());  // automatic: cell = one diameter
+  EXPECT_EQ(w.grid_cols(), 333);
+}
+
+TEST(World, gpu_backend_unavailable_is_a_clear_error) {
+  if (backend_available(Backend::grid_gpu)) GTEST_SKIP() << "CUDA build";
+  World w = make();
+  Status s = w.set_backend(Backend::grid_gpu);
+  EXPECT_TRUE(contains(s, "not available"));
+  EXPECT_EQ(w.def().backend, Backend::grid);  // unchanged
+}
+
+// ---- backends against the simple one ----
+void fill_random(World& w, std::size_t n, float r, std::uint64_t seed) {
+  Rng rng(seed);
+  for (std::size_t i = 0; i < n; ++i) {
+    ASSERT_TRUE(w.add({static_cast<float>(rng.uniform(-0.95, 0.95)),
+                       static_cast<float>(rng.uniform(-0.95, 0.95))},
+                      r)
+                    .ok());
+  }
+}
+
+TEST(World, grid_jacobi_matches_naive_on_random_inputs) {
+  for (std::uint64_t seed : {1u, 2u, 3u}) {
+    World naive = make(collide_only(Backend::naive));
+    World grid = make(collide_only(Backend::grid, SolverMode::jacobi));
+    fill_random(naive, 3000, 0.01f, seed);
+    fill_random(grid, 3000, 0.01f, seed);
+    ThreadPool pool(2);
+    for (int s = 0; s < 3; ++s) {
+      naive.substep(pool);
+      grid.substep(pool);
+    }
+    // Same pushes summed in a different order: rounding only (a few ulps of |x| <= 1).
+    EXPECT_LT(max_abs_diff(naive, grid), kFewUlps) << "seed " << seed;
+  }
+}
+
+TEST(World, grid_jacobi_matches_naive_with_variable_radii_and_duplicates) {
+  World naive = make(collide_only(Backend::naive));
+  World grid = make(collide_only(Backend::grid, SolverMode::jacobi));
+  Rng rng(9);
+  for (int i = 0; i < 1500; ++i) {
+    const float x = static_cast<float>(rng.uniform(-0.9, 0.9));
+    const float y = static_cast<float>(rng.uniform(-0.9, 0.9));
+    const float r = static_cast<float>(rng.uniform(0.002, 0.02));
+    ASSERT_TRUE(naive.add({x, y}, r).ok());
+    ASSERT_TRUE(grid.add({x, y}, r).ok());
+    if (i % 100 == 0) {  // an exact duplicate
+      ASSERT_TRUE(naive.add({x, y}, r).ok());
+      ASSERT_TRUE(grid.add({x, y}, r).ok());
+    }
+  }
+  ThreadPool pool(1);
+  naive.substep(pool);
+  grid.substep(pool);
+  EXPECT_LT(max_abs_diff(naive, grid), kFewUlps);
+}
+
+// Pairs far apart from each other: each pair is independent, so Gauss-Seidel (one visit
+// per pair) and Jacobi must agree, and each pair must end exactly touching (response 1).
+TEST(World, gauss_seidel_resolves_every_isolated_pair_once) {
+  World gs = make(collide_only(Backend::grid));
+  World jac = make(collide_only(Backend::naive));
+  Rng rng(4);
+  const float r = 0.004f;
+  std::vector<std::pair<std::size_t, std::size_t>> pairs;
+  for (int gy = 0; gy < 40; ++gy) {
+    for (int gx = 0; gx < 40; ++gx) {
+      // One pair per 0.05 x 0.05 box (several cells apart), random orientation and depth,
+      // placed anywhere in its box, so cell and strip borders are crossed often.
+      const float cx = -0.975f + 0.05f * static_cast<float>(gx) + static_cast<float>(rng.uniform(-0.01, 0.01));
+      const float cy = -0.975f + 0.05f * static_cast<float>(gy) + static_cast<float>(rng.uniform(-0.01, 0.01));
+      const float ang = static_cast<float>(rng.uniform(0, 6.283185));
+      const float half = r * static_cast<float>(rng.uniform(0.2, 0.99));
+      const Vec2 a{cx + half * std::cos(ang), cy + half * std::sin(ang)};
+      const Vec2 b{cx - half * std::cos(ang), cy - half * std::sin(ang)};
+      pairs.emplace_back(gs.size(), gs.size() + 1);
+      for (World* w : {&gs, &jac}) {
+        ASSERT_TRUE(w->add(a, r).ok());
+        ASSERT_TRUE(w->add(b, r).ok());
+      }
+    }
+  }
+  ThreadPool pool(2);
+  gs.substep(pool);
+  jac.substep(pool);
+  EXPECT_LT(max_abs_diff(gs, jac), 1e-7);
+  for (auto [i, j] : pairs) {
+    const auto& p = gs.particles();
+    const double d = std::hypot(p.x[i] - p.x[j], p.y[i] - p.y[j]);
+    EXPECT_NEAR(d, 2.0 * r, 1e-6) << i;
+  }
+}
+
+TEST(World, coincident_particles_separate_without_nan) {
+  for (Backend b : {Backend::naive, Backend::grid}) {
+    World w = make(collide_only(b));
+    for (int i = 0; i < 4; ++i) ASSERT_TRUE(w.add({0.1f, 0.2f}, 0.01f).ok());
+    ThreadPool pool(1);
+    for (int s = 0; s < 50; ++s) w.substep(pool);
+    const StateStats st = state_stats(w);
+    EXPECT_EQ(st.non_finite, 0u);
+    const OverlapStats ov = overlap_stats(w, pool);
+    EXPECT_LT(ov.max_pen_over_d, 0.05) << backend_name(b);
+  }
+}
+
+// ---- determinism ----
+std::uint64_t run_hash(Backend b, SolverMode mode, int threads, std::size_t n, int frames,
+                       scenes::ParticleScene scene = scenes::ParticleScene::seed) {
+  WorldDef d = default_world_def();
+  d.backend = b;
+  d.solver = mode;
+  scenes::ParticleSceneDef sd;
+  sd.scene = scene;
+  sd.n = n;
+  auto st = scenes::make_particle_scene(sd, d);
+  EXPECT_TRUE(st.ok());
+  ThreadPool pool(threads);
+  for (int f = 0; f < frames; ++f) EXPECT_TRUE(st->step(pool).ok());
+  EXPECT_EQ(st->world.size(), n);
+  return state_hash(st->world);
+}
+
+TEST(World, threads_grid_gauss_seidel_is_bitwise_identical_for_any_thread_count) {
+  const std::uint64_t one = run_hash(Backend::grid, SolverMode::gauss_seidel, 1, 3000, 40);
+  for (int t : {2, 3, 4}) EXPECT_EQ(run_hash(Backend::grid, SolverMode::gauss_seidel, t, 3000, 40), one) << t;
+  const std::uint64_t u1 = run_hash(Backend::grid, SolverMode::gauss_seidel, 1, 4000, 10,
+                                    scenes::ParticleScene::uniform);
+  EXPECT_EQ(run_hash(Backend::grid, SolverMode::gauss_seidel, 2, 4000, 10,
+                     scenes::ParticleScene::uniform),
+            u1);
+}
+
+TEST(World, threads_grid_jacobi_is_bitwise_identical_for_any_thread_count) {
+  const std::uint64_t one = run_hash(Backend::grid, SolverMode::jacobi, 1, 2000, 30);
+  for (int t : {2, 3}) EXPECT_EQ(run_hash(Backend::grid, SolverMode::jacobi, t, 2000, 30), one) << t;
+}
+
+TEST(World, threads_naive_is_bitwise_identical_for_any_thread_count) {
+  const std::uint64_t one = run_hash(Backend::naive, SolverMode::jacobi, 1, 600, 20);
+  for (int t : {2, 3}) EXPECT_EQ(run_hash(Backend::naive, SolverMode::jacobi, t, 600, 20), one) << t;
+}
+
+TEST(World, same_run_twice_gives_the_same_state) {
+  EXPECT_EQ(run_hash(Backend::grid, SolverMode::gauss_seidel, 1, 1500, 20),
+            run_hash(Backend::grid, SolverMode::gauss_seidel, 1, 1500, 20));
+}
+
+// ---- invariants of long runs ----
+void expect_sane(const World& w, std::size_t n, const char* what) {
+  const StateStats st = state_stats(w);
+  EXPECT_EQ(w.size(), n) << what;
+  EXPECT_EQ(st.non_finite, 0u) << what;
+  EXPECT_EQ(st.outside, 0u) << what;
+  EXPECT_LE(st.max_speed, w.def().max_speed * (1.0 + 1e-3)) << what;
+}
+
+TEST(World, poured_pile_settles_with_small_overlap) {
+  scenes::ParticleSceneDef sd;
+  sd.n = 5000;
+  auto st = scenes::make_particle_scene(sd, default_world_def());
+  ASSERT_TRUE(st.ok());
+  ThreadPool pool(2);
+  for (int f = 0; f < 500; ++f) {
+    ASSERT_TRUE(st->step(pool).ok());
+    if (f % 100 == 99) expect_sane(st->world, std::min<std::size_t>(5000, st->world.size()), "pouring");
+  }
+  expect_sane(st->world, 5000, "settled");
+  const OverlapStats ov = overlap_stats(st->world, pool);
+  EXPECT_GT(ov.contacts, 5000u);  // a pile, not a gas
+  EXPECT_LT(ov.mean_pen_over_d, 0.01);
+  EXPECT_LT(ov.max_pen_over_d, 0.2);
+  const StateStats s = state_stats(st->world);
+  EXPECT_LT(s.max_speed, 0.2);  // at rest
+  EXPECT_LT(s.max_height, -0.6);  // 5000 particles of 0.006 fill ~15 rows above y = -1
+}
+
+TEST(World, random_scenes_stay_finite_inside_and_under_the_speed_limit) {
+  for (auto scene : {scenes::ParticleScene::uniform, scenes::ParticleScene::clustered}) {
+    for (Backend b : {Backend::grid, Backend::naive}) {
+      scenes::ParticleSceneDef sd;
+      sd.scene = scene;
+      sd.n = b == Backend::naive ? 800 : 6000;
+      WorldDef d = default_world_def();
+      d.backend = b;
+      auto st = scenes::make_particle_scene(sd, d);
+      ASSERT_TRUE(st.ok());
+      ThreadPool pool(2);
+      for (int f = 0; f < 60; ++f) ASSERT_TRUE(st->step(pool).ok());
+      expect_sane(st->world, sd.n, scenes::particle_scene_name(scene).data());
+    }
+  }
+}
+
+TEST(World, circle_container_and_variable_radii) {
+  WorldDef d = default_world_def();
+  d.container = Container::circle;
+  d.grid_cols = 0;
+  d.grid_rows = 0;
+  scenes::ParticleSceneDef sd;
+  sd.scene = scenes::ParticleScene::uniform;
+  sd.n = 3000;
+  sd.radius = 0.002f;
+  sd.radius_max = 0.008f;
+  auto st = scenes::make_particle_scene(sd, d);
+  ASSERT_TRUE(st.ok());
+  ThreadPool pool(2);
+  for (int f = 0; f < 300; ++f) ASSERT_TRUE(st->step(pool).ok());
+  expect_sane(st->world, 3000, "circle");
+  const OverlapStats ov = overlap_stats(st->world, pool);
+  EXPECT_LT(ov.mean_pen_over_d, 0.02);
+  EXPECT_LT(ov.max_pen_over_d, 0.3);
+}
+
+TEST(World, speed_limit_holds_for_a_fast_particle) {
+  World w = make();
+  ASSERT_TRUE(w.add({0.0f, 0.0f}, 0.003f, {100.0f, 50.0f}).ok());
+  ThreadPool pool(1);
+  w.substep(pool);
+  EXPECT_LE(state_stats(w).max_speed, w.def().max_speed * (1.0 + 1e-4));
+}
+
+TEST(World, particles_added_outside_are_brought_inside) {
+  World w = make();
+  ASSERT_TRUE(w.add({5.0f, -7.0f}, 0.003f).ok());
+  ASSERT_TRUE(w.add({-3.0f, 0.5f}, 0.003f).ok());
+  ThreadPool pool(1);
+  w.step(pool);
+  expect_sane(w, 2, "outside");
+}
+
+TEST(World, switching_backend_and_grid_while_running_keeps_every_particle) {
+  scenes::ParticleSceneDef sd;
+  sd.n = 2000;
+  auto st = scenes::make_particle_scene(sd, default_world_def());
+  ASSERT_TRUE(st.ok());
+  ThreadPool pool(2);
+  for (int f = 0; f < 30; ++f) ASSERT_TRUE(st->step(pool).ok());
+  ASSERT_TRUE(st->world.set_backend(Backend::naive).ok());
+  for (int f = 0; f < 10; ++f) ASSERT_TRUE(st->step(pool).ok());
+  ASSERT_TRUE(st->world.set_grid(150, 150).ok());
+  ASSERT_TRUE(st->world.set_backend(Backend::grid).ok());
+  WorldDef p = st->world.def();
+  p.solver = SolverMode::jacobi;
+  p.substeps = 4;
+  ASSERT_TRUE(st->world.set_params(p).ok());
+  for (int f = 0; f < 10; ++f) ASSERT_TRUE(st->step(pool).ok());
+  expect_sane(st->world, st->world.size(), "switched");
+  EXPECT_GT(st->world.size(), 1000u);
+}
+
+TEST(World, memory_stays_under_64_bytes_a_particle) {
+  scenes::ParticleSceneDef sd;
+  sd.scene = scenes::ParticleScene::lattice;
+  sd.n = 100000;
+  auto st = scenes::make_particle_scene(sd, default_world_def());
+  ASSERT_TRUE(st.ok());
+  ThreadPool pool(2);
+  st->world.step(pool);
+  EXPECT_LE(st->world.bytes_per_particle(), 64.0);
+}
+
+TEST(World, lattice_that_does_not_fit_is_an_error) {
+  scenes::ParticleSceneDef sd;
+  sd.scene = scenes::ParticleScene::lattice;
+  sd.n = 200000;
+  auto st = scenes::make_particle_scene(sd, default_world_def());
+  ASSERT_FALSE(st.ok());
+  EXPECT_NE(st.error().message.find("do not fit"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace spatia::particles
