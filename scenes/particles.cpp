@@ -49,19 +49,21 @@ Result<std::size_t> RainEmitter::emit(World& world) {
   const float pitch = 2.4f * rm;
   const std::size_t per_row =
       static_cast<std::size_t>(std::max(1.0f, std::floor((b.width() - 2.0f * rm) / pitch)));
-  const std::size_t count = std::min(per_row, remaining);
   Rng rng(state);
   std::size_t added = 0;
-  for (std::size_t k = 0; k < count; ++k) {
-    const float r = pick_radius(rng, radius, radius_max);
-    const float jitter = static_cast<float>(rng.uniform(-0.15, 0.15)) * rm;
-    const float x = b.lo.x + rm + pitch * (static_cast<float>(k) + 0.5f) + jitter;
-    const float y = b.hi.y - rm;
-    if (Status s = world.add({x, y}, r, {0.0f, -speed}); !s) return s.error();
-    ++added;
+  for (int row = 0; row < rows && remaining > 0; ++row) {
+    const std::size_t count = std::min(per_row, remaining);
+    const float y = b.hi.y - rm - pitch * static_cast<float>(row);
+    for (std::size_t k = 0; k < count; ++k) {
+      const float r = pick_radius(rng, radius, radius_max);
+      const float jitter = static_cast<float>(rng.uniform(-0.15, 0.15)) * rm;
+      const float x = b.lo.x + rm + pitch * (static_cast<float>(k) + 0.5f) + jitter;
+      if (Status s = world.add({x, y}, r, {0.0f, -speed}); !s) return s.error();
+      ++added;
+    }
+    remaining -= count;
   }
   state = rng.next();
-  remaining -= count;
   return added;
 }
 

@@ -36,15 +36,16 @@ struct BenchArgs {
   std::vector<int> threads;  // default: 1 and all hardware threads
   std::vector<std::size_t> n{1000, 4000, 10000, 30000, 100000};
   int substeps = 8;
-  int warmup = 30;
+  int warmup = 120;  // 2 s of simulated time: a poured pile has landed
   int frames = 30;
+  double max_seconds = 2.0;  // per configuration, for the timed frames
   int iterations = 2;
   std::string solver = "gauss-seidel";
   std::string sweep = "n,maxn";
   int grid = 300;  // cells across and up (the study's 300x300); 0 = automatic
   float radius = 0.003f;
   float radius_max = 0.0f;
-  std::size_t naive_max_n = 20000;
+  std::size_t naive_max_n = 10000;
   bool scale_world = false;
   std::string csv = "bench/out/particles_bench.csv";
   std::string plot = "bench/out/particles_bench.png";
@@ -72,6 +73,7 @@ struct RunResult {
   double cell_over_d = 0;
   double ms_per_frame = 0;
   double fill_frames = 0;
+  int frames_timed = 0;
   particles::OverlapStats overlap;
   particles::StepStats phases;  // median-frame phase split, seconds
   double bytes_per_particle = 0;
@@ -102,7 +104,10 @@ Result<RunResult> run_one(const BenchArgs& a, const RunSpec& spec) {
   ThreadPool pool(spec.threads);
   RunResult r;
   r.spec = spec;
-  // Pour until every particle is in (seed scene), then warm up, then time.
+  // Pour until every particle is in (seed scene) and warm up with the grid backend, then
+  // switch to the backend under test and time it on that same state. (Warming up the
+  // O(N²) backend itself would cost minutes and measure nothing more.)
+  if (Status s = st->world.set_backend(Backend::grid); !s) return s.error();
   int fill = 0;
   while (st->emitting()) {
     if (Status s = st->step(pool); !s) return s.error();
@@ -112,15 +117,19 @@ Result<RunResult> run_one(const BenchArgs& a, const RunSpec& spec) {
   for (int f = 0; f < spec.warmup; ++f) {
     if (Status s = st->step(pool); !s) return s.error();
   }
+  if (Status s = st->world.set_backend(spec.backend); !s) return s.error();
   std::vector<double> ms;
   std::vector<particles::StepStats> phases;
   ms.reserve(static_cast<std::size_t>(spec.frames));
+  Stopwatch budget;
   for (int f = 0; f < spec.frames; ++f) {
     Stopwatch sw;
     st->world.step(pool);
     ms.push_back(sw.seconds() * 1e3);
     phases.push_back(st->world.last_step_stats());
+    if (f >= 2 && budget.seconds() > a.max_seconds) break;  // at least 3 frames
   }
+  r.frames_timed = static_cast<int>(ms.size());
   r.ms_per_frame = median(ms);
   // Phase split of the frame closest to the median.
   std::size_t best = 0;
@@ -160,7 +169,7 @@ nlohmann::json to_json(const BenchArgs& a, const RunResult& r) {
           {"boundary_ms", r.phases.boundary_s * 1e3},
           {"scale_world", r.spec.scale_world},
           {"warmup", r.spec.warmup},
-          {"frames", r.spec.frames}};
+          {"frames", r.frames_timed}};
 }
 
 const char* kCsvColumns[] = {"sweep",        "scene",        "backend",
@@ -267,6 +276,7 @@ int run_bench(BenchArgs a, const std::vector<std::string>& n_raw,
     return report(invalid_input(fmt::format("--substeps: {} must be in 1..1000", a.substeps)));
   if (a.frames < 1) return report(invalid_input("--frames must be >= 1"));
   if (a.warmup < 0) return report(invalid_input("--warmup must be >= 0"));
+  if (!(a.max_seconds > 0.0)) return report(invalid_input("--max-seconds must be > 0"));
   if (a.grid < 0) return report(invalid_input("--grid must be >= 0"));
   if (!particles::parse_solver_mode(a.solver)) return report(particles::parse_solver_mode(a.solver).error());
   std::vector<std::string> sweeps;
@@ -350,8 +360,8 @@ int run_bench(BenchArgs a, const std::vector<std::string>& n_raw,
       int probes = 0;
       std::optional<RunResult> best;
       auto probe = [&](std::size_t pn) -> Result<bool> {
-        RunSpec spec{"maxn", *scene, b, tmax, pn, a.grid, true, std::max(10, a.warmup / 2),
-                     std::max(10, a.frames / 2)};
+        RunSpec spec{"maxn", *scene, b, tmax, pn, a.grid, true, std::min(a.warmup, 60),
+                     std::min(a.frames, 10)};
         progress.set_label(fmt::format("particles bench maxn {} t={} n={}",
                                        particles::backend_name(b), tmax, pn));
         auto r = run_one(a, spec);
@@ -401,6 +411,7 @@ int run_bench(BenchArgs a, const std::vector<std::string>& n_raw,
     const std::filesystem::path path(a.csv);
     std::error_code ec;
     if (path.has_parent_path()) std::filesystem::create_directories(path.parent_path(), ec);
+    {
     std::ofstream out(a.csv, std::ios::trunc);
     if (!out) return report(Error{ErrorCode::io, fmt::format("{}: cannot open for writing", a.csv)});
     for (std::size_t k = 0; k < std::size(kCsvColumns); ++k) out << (k ? "," : "") << kCsvColumns[k];
@@ -411,7 +422,9 @@ int run_bench(BenchArgs a, const std::vector<std::string>& n_raw,
         out << (k ? "," : "") << csv_cell(j.at(kCsvColumns[k]));
       out << "\n";
     }
+    out.close();
     if (!out) return report(Error{ErrorCode::io, fmt::format("{}: write failed", a.csv)});
+    }
     if (!a.quiet) std::fprintf(stderr, "wrote %s\n", a.csv.c_str());
     if (!a.plot.empty()) {
       const std::string script = std::string(SPATIA_SOURCE_DIR) + "/tools/plot_particles_bench.py";
@@ -445,6 +458,8 @@ void add_particles_bench(CLI::App& group, std::function<int()>& run) {
   cmd->add_option("--solver", a->solver, "gauss-seidel or jacobi (grid backend)")->capture_default_str();
   cmd->add_option("--warmup", a->warmup, "Frames run before timing (after pouring)")->capture_default_str();
   cmd->add_option("--frames", a->frames, "Frames timed (median reported)")->capture_default_str();
+  cmd->add_option("--max-seconds", a->max_seconds, "Stop timing a configuration after this long (>= 3 frames)")
+      ->capture_default_str();
   cmd->add_option("--grid", a->grid, "Grid cells across and up (0 = automatic)")->capture_default_str();
   cmd->add_option("--radius", a->radius, "Particle radius")->capture_default_str();
   cmd->add_option("--radius-max", a->radius_max, "Largest radius (variable radii)");

@@ -33,9 +33,10 @@ struct ParticleSceneDef {
 };
 
 /// Adds particles at a steady rate until a target count is reached.
-/// Each frame it spawns one row across the top of the world, x jittered, moving down.
+/// Each frame it spawns `rows` rows across the top of the world, x jittered, moving down.
 struct RainEmitter {
   std::size_t remaining = 0;
+  int rows = 3;
   float radius = 0.003f;
   float radius_max = 0.0f;
   float speed = 1.0f;  // world units / s downward

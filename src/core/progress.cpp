@@ -25,7 +25,7 @@ void Progress::set(std::size_t done) {
 
 void Progress::set_label(std::string label) {
   label_ = std::move(label);
-  draw(true);
+  if (tty_) draw(true);  // logs get a line per 10% only
 }
 
 void Progress::finish() {

@@ -21,12 +21,12 @@
 //
 // Gauss-Seidel visits each pair once: a particle against the rest of its cell, the cell to
 // its right and the three cells above. A strip's pass writes only its own particles and
-// the nearest column of each neighbouring strip, so with strips >= 2 columns wide all even
-// strips can run at once, then all odd ones. The order inside a strip (bottom-up, which is
+// the nearest column of each neighbouring strip, so with strips >= 2 columns wide every
+// other strip can run at once. The order inside a strip (bottom-up, which is
 // also the order in which a pile's weight must travel) does not depend on the thread
-// count, so the result is bitwise identical for any pool size. The counting sort is
-// stable, so its output is unique: one pass when single-threaded, or a stable bucket pass
-// by strip followed by a per-strip sort in parallel — both give the same order.
+// count, so the result is bitwise identical for any pool size. (Four colours of strips
+// rather than two, so that two strips running at once never write the same strip's cache
+// lines.) The counting sort is stable, so its output is unique.
 //
 // Jacobi computes each particle's push from all 8 neighbouring cells at the same
 // positions and writes only that particle; it is the scheme the GPU uses, kept here as its
@@ -49,8 +49,8 @@ GridSpec GridSpec::make(const Box2& bounds, int cols, int rows) {
   g.rows = std::max(rows, 1);
   g.inv_w = static_cast<float>(g.cols) / bounds.width();
   g.inv_h = static_cast<float>(g.rows) / bounds.height();
-  // At most 64 strips: enough parallel slack for 32 threads per parity; width >= 2 keeps
-  // same-parity strips apart. The partition depends on the grid only, never on threads.
+  // At most 64 strips: enough parallel slack for 16 threads per colour; width >= 2 keeps
+  // strips of one colour apart. The partition depends on the grid only, never on threads.
   g.strip_w = std::max(2, (g.cols + 63) / 64);
   g.strips = (g.cols + g.strip_w - 1) / g.strip_w;
   return g;
@@ -88,8 +88,7 @@ class GridSolver final : public Solver {
   }
 
   std::size_t heap_bytes() const override {
-    return (key_.capacity() + order_.capacity() + tmp_.capacity() + start_.capacity() +
-            bucket_count_.capacity()) *
+    return (key_.capacity() + order_.capacity() + tmp_.capacity() + start_.capacity()) *
                sizeof(std::uint32_t) +
            (sx_.capacity() + sy_.capacity() + sr_.capacity() + jx_.capacity() +
             jy_.capacity()) *
@@ -126,11 +125,10 @@ class GridSolver final : public Solver {
         key_[i] = cb[cx] + cy * cw[cx];
       }
     });
-    if (pool.size() == 1 || g.strips == 1) {
-      sort_serial(cells);
-    } else {
-      sort_by_strips(g, pool);
-    }
+    // One serial counting sort: measured faster here than a two-level parallel sort
+    // (bucket by strip, then each strip in parallel), whose extra passes cost more than
+    // the second thread saves. The other passes of the substep are parallel.
+    sort_serial(cells);
     sx_.resize(n);
     sy_.resize(n);
     sr_.resize(n);
@@ -150,67 +148,6 @@ class GridSolver final : public Solver {
     for (std::uint32_t c = 0; c < cells; ++c) start_[c + 1] += start_[c];
     tmp_.assign(start_.begin(), start_.end() - 1);  // write cursors
     for (std::size_t i = 0; i < n; ++i) order_[tmp_[key_[i]]++] = static_cast<std::uint32_t>(i);
-  }
-
-  // Stable bucket pass by strip (chunk-local counts, so no atomics), then each strip sorts
-  // its own cells. Same output as sort_serial.
-  void sort_by_strips(const GridSpec& g, ThreadPool& pool) {
-    const std::size_t n = key_.size();
-    const std::size_t strips = static_cast<std::size_t>(g.strips);
-    const std::size_t chunks = static_cast<std::size_t>(pool.size());
-    const std::uint32_t strip_cells = g.strip_base(1);  // cells in a full strip
-    bucket_count_.assign(chunks * strips, 0);
-    auto chunk_range = [&](std::size_t c) {
-      return std::pair<std::size_t, std::size_t>{n * c / chunks, n * (c + 1) / chunks};
-    };
-    pool.run_chunks(chunks, [&](std::size_t c) {
-      auto [b, e] = chunk_range(c);
-      std::uint32_t* cnt = &bucket_count_[c * strips];
-      for (std::size_t i = b; i < e; ++i) ++cnt[key_[i] / strip_cells];
-    });
-    // Exclusive offsets, strip-major then chunk order: stable.
-    strip_begin_.assign(strips + 1, 0);
-    std::uint32_t run = 0;
-    for (std::size_t s = 0; s < strips; ++s) {
-      strip_begin_[s] = run;
-      for (std::size_t c = 0; c < chunks; ++c) {
-        const std::uint32_t v = bucket_count_[c * strips + s];
-        bucket_count_[c * strips + s] = run;
-        run += v;
-      }
-    }
-    strip_begin_[strips] = run;
-    tmp_.resize(n);
-    pool.run_chunks(chunks, [&](std::size_t c) {
-      auto [b, e] = chunk_range(c);
-      std::uint32_t* cur = &bucket_count_[c * strips];
-      for (std::size_t i = b; i < e; ++i)
-        tmp_[cur[key_[i] / strip_cells]++] = static_cast<std::uint32_t>(i);
-    });
-    pool.run_chunks(strips, [&](std::size_t s) {
-      const std::uint32_t base = g.strip_base(static_cast<int>(s));
-      const std::uint32_t ncell =
-          static_cast<std::uint32_t>(g.strip_width(static_cast<int>(s)) * g.rows);
-      const std::uint32_t b = strip_begin_[s];
-      const std::uint32_t e = strip_begin_[s + 1];
-      // Only this strip's entries start_[base, base + ncell) are touched.
-      std::uint32_t* st = &start_[base];
-      for (std::uint32_t k = b; k < e; ++k) ++st[key_[tmp_[k]] - base];
-      std::uint32_t at = b;
-      for (std::uint32_t c = 0; c < ncell; ++c) {
-        const std::uint32_t v = st[c];
-        st[c] = at;
-        at += v;
-      }
-      for (std::uint32_t k = b; k < e; ++k) {
-        const std::uint32_t i = tmp_[k];
-        order_[st[key_[i] - base]++] = i;
-      }
-      // Each cursor now holds the start of the next cell: shift them back.
-      for (std::uint32_t c = ncell - 1; c > 0; --c) st[c] = st[c - 1];
-      st[0] = b;
-    });
-    start_[g.cells()] = static_cast<std::uint32_t>(n);
   }
 
   // ---- Gauss-Seidel ------------------------------------------------------------------
@@ -312,11 +249,15 @@ class GridSolver final : public Solver {
     }
   }
 
+  static constexpr int kColours = 4;
   void gauss_seidel_pass(const GridSpec& g, float response, ThreadPool& pool) {
-    for (int parity = 0; parity < 2; ++parity) {
-      const std::size_t count = static_cast<std::size_t>((g.strips - parity + 1) / 2);
+    // Four colours rather than two: strips s and s+2 would both write into strip s+1,
+    // whose leftmost and rightmost columns share cache lines (false sharing).
+    for (int colour = 0; colour < kColours; ++colour) {
+      const std::size_t count =
+          static_cast<std::size_t>((g.strips - colour + kColours - 1) / kColours);
       pool.run_chunks(count, [&](std::size_t c) {
-        gauss_seidel_strip(g, static_cast<int>(2 * c) + parity, response);
+        gauss_seidel_strip(g, static_cast<int>(kColours * c) + colour, response);
       });
     }
   }
@@ -370,7 +311,7 @@ class GridSolver final : public Solver {
     sy_.swap(jy_);
   }
 
-  std::vector<std::uint32_t> key_, order_, tmp_, start_, bucket_count_, strip_begin_;
+  std::vector<std::uint32_t> key_, order_, tmp_, start_;
   std::vector<std::uint32_t> col_base_, col_ws_;
   int tables_rows_ = -1;
   int tables_strip_w_ = -1;

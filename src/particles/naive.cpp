@@ -21,8 +21,12 @@ namespace {
 
 constexpr std::size_t kBlock = 16;
 
-// Counts the candidates of one block that overlap (ax, ay, ar); no early exit so it
-// vectorises.
+// Index of the first block at or after `from` holding a candidate that overlaps
+// (ax, ay, ar), or `blocks`. Written with GCC/Clang vector types so that it becomes 16-wide
+// (or 2x8-wide) compares on every x86 level the clones target.
+using v16f = float __attribute__((vector_size(64)));
+using v16i = int __attribute__((vector_size(64)));
+
 #if defined(__x86_64__) && !defined(__SANITIZE_ADDRESS__) && !defined(__SANITIZE_THREAD__)
 __attribute__((target_clones("avx512f", "avx2", "default")))
 #endif
@@ -30,17 +34,19 @@ std::size_t
 first_hit_block(const float* __restrict x, const float* __restrict y, const float* __restrict r,
                 std::size_t blocks, std::size_t from, float ax, float ay, float ar) {
   for (std::size_t blk = from; blk < blocks; ++blk) {
-    const float* bx = x + blk * kBlock;
-    const float* by = y + blk * kBlock;
-    const float* br = r + blk * kBlock;
-    int hits = 0;
-    for (std::size_t k = 0; k < kBlock; ++k) {
-      const float dx = ax - bx[k];
-      const float dy = ay - by[k];
-      const float rr = ar + br[k];
-      hits += (dx * dx + dy * dy < rr * rr) ? 1 : 0;
+    v16f bx, by, br;
+    __builtin_memcpy(&bx, x + blk * kBlock, sizeof bx);
+    __builtin_memcpy(&by, y + blk * kBlock, sizeof by);
+    __builtin_memcpy(&br, r + blk * kBlock, sizeof br);
+    const v16f dx = ax - bx;
+    const v16f dy = ay - by;
+    const v16f rr = ar + br;
+    const v16i hit = (dx * dx + dy * dy) < (rr * rr);
+    unsigned long long lanes[8];
+    __builtin_memcpy(lanes, &hit, sizeof lanes);
+    if ((lanes[0] | lanes[1] | lanes[2] | lanes[3] | lanes[4] | lanes[5] | lanes[6] | lanes[7]) != 0) {
+      return blk;
     }
-    if (hits != 0) return blk;
   }
   return blocks;
 }

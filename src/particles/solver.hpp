@@ -12,7 +12,7 @@ namespace spatia::particles {
 
 /// The uniform grid over the world bounds. Cells are numbered strip-major: the columns are
 /// cut into vertical strips of `strip_w` columns (the last may be narrower), and a strip's
-/// cells are contiguous, row by row from the bottom. Strips of the same parity never touch
+/// cells are contiguous, row by row from the bottom. Strips two or more apart never touch
 /// the same particles in the Gauss-Seidel pass, so they run in parallel.
 struct GridSpec {
   Box2 bounds{};

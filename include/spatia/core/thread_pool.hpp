@@ -6,7 +6,9 @@
 // depend on how many chunks there are.
 #pragma once
 
+#include <atomic>
 #include <condition_variable>
+#include <cstdint>
 #include <cstddef>
 #include <functional>
 #include <mutex>
@@ -46,18 +48,24 @@ class ThreadPool {
 
  private:
   void worker_loop();
-  bool claim_and_run();
+  // Claims and runs chunks of generation `gen` until none are left.
+  void run_claimed(std::uint32_t gen);
 
   std::vector<std::thread> workers_;
+  // Fork-join state. A job is published by storing `ticket_`: generation (24 bits), chunk
+  // count (20 bits) and next chunk (20 bits) in one word, so a claim (a CAS on it) can
+  // never cross into a later job. The job itself sits in a two-slot ring: a worker reads
+  // it only after claiming a chunk, and the caller cannot publish two jobs further on
+  // before that chunk is finished.
+  std::atomic<std::uint64_t> ticket_{0};
+  std::atomic<std::size_t> finished_{0};
+  const std::function<void(std::size_t)>* job_[2] = {nullptr, nullptr};
+  // Workers spin briefly for the next job (fork-joins come in quick bursts within a
+  // substep), then sleep on the condition variable.
   std::mutex mutex_;
   std::condition_variable wake_;
-  std::condition_variable done_;
-  const std::function<void(std::size_t)>* job_ = nullptr;
-  std::size_t next_chunk_ = 0;
-  std::size_t chunks_ = 0;
-  std::size_t finished_ = 0;
-  std::size_t generation_ = 0;
-  bool stop_ = false;
+  std::atomic<int> sleepers_{0};
+  std::atomic<bool> stop_{false};
 };
 
 /// Number of hardware threads, at least 1.
