@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <array>
 #include <cstdio>
@@ -25,7 +26,9 @@ struct Outcome {
 
 Outcome run(const std::string& args) {
   fs::create_directories(SPATIA_TEST_TMP);
-  const std::string err_path = std::string(SPATIA_TEST_TMP) + "/stderr.txt";
+  // ctest runs each test in its own process, in parallel: one stderr file per process.
+  const std::string err_path =
+      std::string(SPATIA_TEST_TMP) + "/stderr." + std::to_string(getpid()) + ".txt";
   const std::string cmd = std::string(SPATIA_EXE) + " " + args + " 2>" + err_path;
   Outcome r;
   FILE* p = popen(cmd.c_str(), "r");
@@ -44,7 +47,7 @@ Outcome run(const std::string& args) {
 
 std::string write(const std::string& name, const std::string& text) {
   fs::create_directories(SPATIA_TEST_TMP);
-  const std::string path = std::string(SPATIA_TEST_TMP) + "/" + name;
+  const std::string path = std::string(SPATIA_TEST_TMP) + "/" + std::to_string(getpid()) + "." + name;
   std::ofstream(path, std::ios::binary) << text;
   return path;
 }
@@ -62,7 +65,7 @@ TEST(Cli, pairs_writes_the_sorted_pair_list_on_stdout) {
 
 TEST(Cli, pairs_writes_an_output_file) {
   const std::string in = write("c2.csv", kCircles);
-  const std::string out = std::string(SPATIA_TEST_TMP) + "/p.csv";
+  const std::string out = std::string(SPATIA_TEST_TMP) + "/p." + std::to_string(getpid()) + ".csv";
   fs::remove(out);
   Outcome r = run("particles pairs -i " + in + " -o " + out);
   ASSERT_EQ(r.code, 0) << r.err;
@@ -120,7 +123,7 @@ TEST(Cli, bench_usage_errors_exit_2) {
 }
 
 TEST(Cli, bench_json_prints_one_object_per_run) {
-  const std::string csv = std::string(SPATIA_TEST_TMP) + "/bench.csv";
+  const std::string csv = std::string(SPATIA_TEST_TMP) + "/bench." + std::to_string(getpid()) + ".csv";
   Outcome r = run("particles bench --scene lattice --backend naive,grid --threads 1,2 --n 300,600 "
               "--warmup 2 --frames 3 --sweep n --json --quiet --plot '' --csv " + csv);
   ASSERT_EQ(r.code, 0) << r.err;
