@@ -18,8 +18,9 @@ add_library(spatia_particles
   # The CUDA backends (issue 3) will replace this stub when SPATIA_HAVE_CUDA is on.
   particles/gpu_stub.cpp)
 target_link_libraries(spatia_particles PUBLIC spatia_core PRIVATE fmt::fmt spatia_warnings)
-# sqrtf must not set errno, so that the overlap loops vectorise; no other fast-math.
-target_compile_options(spatia_particles PRIVATE -fno-math-errno)
+# sqrtf must not set errno, so that the overlap loops vectorise; no other fast-math. No
+# FMA contraction either: the same build gives the same bits on every x86-64 level.
+target_compile_options(spatia_particles PRIVATE -fno-math-errno -ffp-contract=off)
 
 # ---- scenes (shared by tests, benchmarks and the viewer) -------------------------------------
 add_library(spatia_scenes ${PROJECT_SOURCE_DIR}/scenes/particles.cpp)

@@ -51,6 +51,7 @@ struct BenchArgs {
   std::string plot = "bench/out/particles_bench.png";
   bool json = false;
   bool quiet = false;
+  bool reference_kernels = false;
   std::uint64_t seed = 1;
 };
 
@@ -86,6 +87,7 @@ Result<RunResult> run_one(const BenchArgs& a, const RunSpec& spec) {
   particles::WorldDef def = particles::default_world_def();
   def.substeps = a.substeps;
   def.iterations = a.iterations;
+  def.reference_kernels = a.reference_kernels;
   def.backend = spec.backend;
   def.grid_cols = spec.grid;
   def.grid_rows = spec.grid;
@@ -471,6 +473,8 @@ void add_particles_bench(CLI::App& group, std::function<int()>& run) {
   cmd->add_option("--seed", a->seed, "Random seed of the scene")->capture_default_str();
   cmd->add_flag("--json", a->json, "Print one JSON object per run instead of the table");
   cmd->add_flag("--quiet", a->quiet, "No progress bar");
+  cmd->add_flag("--reference-kernels", a->reference_kernels,
+                "Use the scalar reference loops instead of the vector ones");
   cmd->callback([=, &run] { run = [=] { return run_bench(*a, *n_raw, *t_raw, *b_raw); }; });
 }
 

@@ -40,7 +40,9 @@ first_hit_block(const float* __restrict x, const float* __restrict y, const floa
     __builtin_memcpy(&br, r + blk * kBlock, sizeof br);
     const v16f dx = ax - bx;
     const v16f dy = ay - by;
-    const v16f rr = ar + br;
+    // A hair wider than the exact test, so that a differently rounded d2 can never skip
+    // a block; contact_push_a makes the exact decision.
+    const v16f rr = (ar + br) * 1.0001f;
     const v16i hit = (dx * dx + dy * dy) < (rr * rr);
     unsigned long long lanes[8];
     __builtin_memcpy(lanes, &hit, sizeof lanes);
@@ -53,6 +55,7 @@ first_hit_block(const float* __restrict x, const float* __restrict y, const floa
 
 class NaiveSolver final : public Solver {
  public:
+  explicit NaiveSolver(bool reference) : reference_(reference) {}
   Backend backend() const override { return Backend::naive; }
 
   void collide(ParticleArrays& p, const WorldDef& def, const GridSpec&, ThreadPool& pool,
@@ -81,6 +84,18 @@ class NaiveSolver final : public Solver {
           const float ar = sr_[i];
           float cx = 0.0f;
           float cy = 0.0f;
+          if (reference_) {  // the plain loop the block test must agree with
+            for (std::size_t j = 0; j < n; ++j) {
+              if (j == i) continue;
+              float px, py;
+              contact_push_a(ax, ay, ar, sx_[j], sy_[j], sr_[j], response, i < j, px, py);
+              cx += px;
+              cy += py;
+            }
+            p.x[i] = ax + cx;
+            p.y[i] = ay + cy;
+            continue;
+          }
           std::size_t blk = 0;
           while ((blk = first_hit_block(sx_.data(), sy_.data(), sr_.data(), blocks, blk, ax, ay,
                                         ar)) < blocks) {
@@ -107,11 +122,14 @@ class NaiveSolver final : public Solver {
   }
 
  private:
+  bool reference_ = false;
   std::vector<float> sx_, sy_, sr_;
 };
 
 }  // namespace
 
-std::unique_ptr<Solver> make_naive_solver() { return std::make_unique<NaiveSolver>(); }
+std::unique_ptr<Solver> make_naive_solver(bool reference) {
+  return std::make_unique<NaiveSolver>(reference);
+}
 
 }  // namespace spatia::particles

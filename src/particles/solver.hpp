@@ -68,7 +68,8 @@ class Solver {
   virtual std::size_t heap_bytes() const = 0;
 };
 
-std::unique_ptr<Solver> make_naive_solver();
+/// `reference`: the plain scalar loop instead of the vectorised block test (for tests).
+std::unique_ptr<Solver> make_naive_solver(bool reference = false);
 std::unique_ptr<Solver> make_grid_solver();
 /// CUDA backends; nullptr when CUDA is not built.
 std::unique_ptr<Solver> make_gpu_solver(Backend backend);

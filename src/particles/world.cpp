@@ -21,10 +21,10 @@ namespace {
 
 bool finite(float v) { return std::isfinite(v); }
 
-std::unique_ptr<Solver> make_solver(Backend b) {
+std::unique_ptr<Solver> make_solver(Backend b, bool reference) {
   switch (b) {
     case Backend::naive:
-      return make_naive_solver();
+      return make_naive_solver(reference);
     case Backend::grid:
       return make_grid_solver();
     default:
@@ -114,7 +114,7 @@ Result<World> World::create(const WorldDef& def) {
 }
 
 Status World::set_backend(Backend backend) {
-  auto solver = make_solver(backend);
+  auto solver = make_solver(backend, def_.reference_kernels);
   if (!solver) {
     return Error{ErrorCode::unsupported,
                  fmt::format("backend '{}' is not available in this build (built without CUDA)",
@@ -139,9 +139,10 @@ Status World::set_params(const WorldDef& def) {
   if (Status s = validate(next); !s) return s;
   if (Status s = check_grid(next, next.grid_cols, next.grid_rows, max_radius_); !s) return s;
   const Backend backend = next.backend;
+  const bool new_solver = backend != def_.backend || next.reference_kernels != def_.reference_kernels;
   next.backend = def_.backend;
   def_ = next;
-  if (backend != def_.backend) return set_backend(backend);
+  if (new_solver) return set_backend(backend);
   return {};
 }
 

@@ -373,3 +373,34 @@ TEST(World, lattice_that_does_not_fit_is_an_error) {
 
 }  // namespace
 }  // namespace spatia::particles
+
+namespace spatia::particles {
+namespace {
+
+// The naive backend's vectorised block test against its plain loop: the same pushes in the
+// same order, so bitwise the same state.
+TEST(World, naive_block_test_matches_the_plain_loop_bitwise) {
+  for (auto scene : {scenes::ParticleScene::uniform, scenes::ParticleScene::clustered}) {
+    std::uint64_t hashes[2];
+    for (int ref = 0; ref < 2; ++ref) {
+      WorldDef d = default_world_def();
+      d.backend = Backend::naive;
+      d.reference_kernels = ref == 1;
+      scenes::ParticleSceneDef sd;
+      sd.scene = scene;
+      sd.n = 1000;
+      sd.radius_max = 0.006f;
+      d.grid_cols = 0;
+      d.grid_rows = 0;
+      auto st = scenes::make_particle_scene(sd, d);
+      ASSERT_TRUE(st.ok());
+      ThreadPool pool(2);
+      for (int f = 0; f < 5; ++f) ASSERT_TRUE(st->step(pool).ok());
+      hashes[ref] = state_hash(st->world);
+    }
+    EXPECT_EQ(hashes[0], hashes[1]) << scenes::particle_scene_name(scene);
+  }
+}
+
+}  // namespace
+}  // namespace spatia::particles

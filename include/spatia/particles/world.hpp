@@ -57,6 +57,10 @@ struct WorldDef {
   SolverMode solver = SolverMode::gauss_seidel;
   /// Which backend resolves collisions.
   Backend backend = Backend::grid;
+  /// Use the plain scalar loops instead of the vectorised ones (naive backend: a loop over
+  /// every pair instead of the 16-wide block test; identical results). For tests and for
+  /// checking a machine.
+  bool reference_kernels = false;
 };
 
 /// The study's world: [-1,1]², gravity (0,-0.5), dt 1/60, 8 substeps, grid 300×300.
