@@ -41,6 +41,18 @@ float pick_radius(Rng& rng, float r, float rmax) {
   return rmax > r ? static_cast<float>(rng.uniform(r, rmax)) : r;
 }
 
+// Whether a particle of radius r at (x, y) lies wholly inside the world's container.
+bool fits(const WorldDef& d, float x, float y, float r) {
+  const Box2& b = d.bounds;
+  if (d.container == particles::Container::circle) {
+    const float dx = x - 0.5f * (b.lo.x + b.hi.x);
+    const float dy = y - 0.5f * (b.lo.y + b.hi.y);
+    const float lim = 0.5f * std::min(b.width(), b.height()) - r;
+    return lim >= 0.0f && dx * dx + dy * dy <= lim * lim;
+  }
+  return x >= b.lo.x + r && x <= b.hi.x - r && y >= b.lo.y + r && y <= b.hi.y - r;
+}
+
 }  // namespace
 
 Result<std::size_t> RainEmitter::emit(World& world) {
@@ -51,17 +63,21 @@ Result<std::size_t> RainEmitter::emit(World& world) {
       static_cast<std::size_t>(std::max(1.0f, std::floor((b.width() - 2.0f * rm) / pitch)));
   Rng rng(state);
   std::size_t added = 0;
+  // The top rows of the container; spots outside it (a circle's corners) are skipped.
+  const float top = world.def().container == particles::Container::circle
+                        ? 0.5f * (b.lo.y + b.hi.y) + 0.45f * std::min(b.width(), b.height())
+                        : b.hi.y - rm;
   for (int row = 0; row < rows && remaining > 0; ++row) {
-    const std::size_t count = std::min(per_row, remaining);
-    const float y = b.hi.y - rm - pitch * static_cast<float>(row);
-    for (std::size_t k = 0; k < count; ++k) {
+    const float y = top - pitch * static_cast<float>(row);
+    for (std::size_t k = 0; k < per_row && remaining > 0; ++k) {
       const float r = pick_radius(rng, radius, radius_max);
       const float jitter = static_cast<float>(rng.uniform(-0.15, 0.15)) * rm;
       const float x = b.lo.x + rm + pitch * (static_cast<float>(k) + 0.5f) + jitter;
+      if (!fits(world.def(), x, y, rm)) continue;
       if (Status s = world.add({x, y}, r, {0.0f, -speed}); !s) return s.error();
       ++added;
+      --remaining;
     }
-    remaining -= count;
   }
   state = rng.next();
   return added;
@@ -133,17 +149,32 @@ Result<ParticleSceneState> make_particle_scene(const ParticleSceneDef& s, const 
             "lattice sites); use fewer particles or --scale-world",
             s.n, d, cols, rows, cols * rows));
       }
-      for (std::size_t k = 0; k < s.n; ++k) {
+      std::size_t placed = 0;
+      for (std::size_t k = 0; k < cols * rows && placed < s.n; ++k) {
         const float x = b.lo.x + rmax + d * static_cast<float>(k % cols);
         const float y = b.lo.y + rmax + d * static_cast<float>(k / cols);
+        if (!fits(wd, x, y, rmax)) continue;
         if (Status e = add(x, y, pick_radius(rng, s.radius, s.radius_max)); !e) return e.error();
+        ++placed;
+      }
+      if (placed < s.n) {
+        return invalid_input(fmt::format(
+            "scene lattice: {} particles of diameter {} do not fit in the container (room for "
+            "{}); use fewer particles or --scale-world", s.n, d, placed));
       }
       break;
     }
     case ParticleScene::uniform: {
       for (std::size_t k = 0; k < s.n; ++k) {
-        const float x = static_cast<float>(rng.uniform(b.lo.x + rmax, b.hi.x - rmax));
-        const float y = static_cast<float>(rng.uniform(b.lo.y + rmax, b.hi.y - rmax));
+        float x, y;
+        int tries = 0;
+        do {  // the box, or the circle inside it (78% accepted)
+          x = static_cast<float>(rng.uniform(b.lo.x + rmax, b.hi.x - rmax));
+          y = static_cast<float>(rng.uniform(b.lo.y + rmax, b.hi.y - rmax));
+        } while (!fits(wd, x, y, rmax) && ++tries < 1000);
+        if (tries == 1000) {
+          return invalid_input(fmt::format("scene uniform: no room for radius {} in the container", rmax));
+        }
         if (Status e = add(x, y, pick_radius(rng, s.radius, s.radius_max)); !e) return e.error();
       }
       break;
@@ -152,16 +183,24 @@ Result<ParticleSceneState> make_particle_scene(const ParticleSceneDef& s, const 
       const std::size_t clusters = std::clamp<std::size_t>(s.n / 2000, 3, 64);
       std::vector<Vec2> centre(clusters);
       for (auto& c : centre) {
-        c = {static_cast<float>(rng.uniform(b.lo.x + 0.2 * b.width(), b.hi.x - 0.2 * b.width())),
-             static_cast<float>(rng.uniform(b.lo.y + 0.2 * b.height(), b.hi.y - 0.2 * b.height()))};
+        do {
+          c = {static_cast<float>(rng.uniform(b.lo.x + 0.2 * b.width(), b.hi.x - 0.2 * b.width())),
+               static_cast<float>(rng.uniform(b.lo.y + 0.2 * b.height(), b.hi.y - 0.2 * b.height()))};
+        } while (!fits(wd, c.x, c.y, 0.1f * std::min(b.width(), b.height())));
       }
       const double sigma = 0.05 * std::min(b.width(), b.height());
       for (std::size_t k = 0; k < s.n; ++k) {
         const Vec2 c = centre[k % clusters];
-        const float x = std::clamp(static_cast<float>(c.x + sigma * rng.normal()), b.lo.x + rmax,
-                                   b.hi.x - rmax);
-        const float y = std::clamp(static_cast<float>(c.y + sigma * rng.normal()), b.lo.y + rmax,
-                                   b.hi.y - rmax);
+        float x, y;
+        int tries = 0;
+        do {  // a few sigma at most from a centre that is well inside
+          x = static_cast<float>(c.x + sigma * rng.normal());
+          y = static_cast<float>(c.y + sigma * rng.normal());
+        } while (!fits(wd, x, y, rmax) && ++tries < 100);
+        if (tries == 100) {
+          x = c.x;
+          y = c.y;
+        }
         if (Status e = add(x, y, pick_radius(rng, s.radius, s.radius_max)); !e) return e.error();
       }
       break;

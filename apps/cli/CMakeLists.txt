@@ -4,7 +4,8 @@ add_executable(spatia
   main.cpp
   particles.cpp
   particles_pairs.cpp
-  particles_bench.cpp)
+  particles_bench.cpp
+  particles_run.cpp)
 target_link_libraries(spatia PRIVATE spatia_particles spatia_scenes fmt::fmt CLI11::CLI11
   nlohmann_json::nlohmann_json spatia_warnings)
 target_compile_definitions(spatia PRIVATE SPATIA_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

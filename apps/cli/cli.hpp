@@ -25,5 +25,6 @@ inline int report(const Error& e) {
 void add_particles_commands(CLI::App& app, std::function<int()>& run);
 void add_particles_pairs(CLI::App& group, std::function<int()>& run);
 void add_particles_bench(CLI::App& group, std::function<int()>& run);
+void add_particles_run(CLI::App& group, std::function<int()>& run);
 
 }  // namespace spatia::cli

@@ -7,6 +7,7 @@ void add_particles_commands(CLI::App& app, std::function<int()>& run) {
   group->require_subcommand(1);
   add_particles_pairs(*group, run);
   add_particles_bench(*group, run);
+  add_particles_run(*group, run);
 }
 
 }  // namespace spatia::cli

@@ -89,8 +89,10 @@ Result<RunResult> run_one(const BenchArgs& a, const RunSpec& spec) {
   def.iterations = a.iterations;
   def.reference_kernels = a.reference_kernels;
   def.backend = spec.backend;
-  def.grid_cols = spec.grid;
-  def.grid_rows = spec.grid;
+  // Pour and warm up on the study's grid; the grid under test is set before timing (a
+  // 25x25 grid would make the warm-up alone take minutes at N = 100,000).
+  def.grid_cols = a.grid;
+  def.grid_rows = a.grid;
   auto mode = particles::parse_solver_mode(a.solver);
   if (!mode) return mode.error();
   def.solver = *mode;
@@ -120,6 +122,9 @@ Result<RunResult> run_one(const BenchArgs& a, const RunSpec& spec) {
     if (Status s = st->step(pool); !s) return s.error();
   }
   if (Status s = st->world.set_backend(spec.backend); !s) return s.error();
+  if (spec.grid != a.grid && !spec.scale_world) {  // scaled worlds keep their own grid
+    if (Status s = st->world.set_grid(spec.grid, spec.grid); !s) return s.error();
+  }
   std::vector<double> ms;
   std::vector<particles::StepStats> phases;
   ms.reserve(static_cast<std::size_t>(spec.frames));

@@ -165,6 +165,21 @@ Status World::add(Vec2 pos, float radius, Vec2 velocity) {
                                      pos.x, pos.y, radius, velocity.x, velocity.y));
   }
   if (Status s = check_radius(radius); !s) return s;
+  const Box2& b = def_.bounds;
+  bool inside;
+  if (def_.container == Container::circle) {
+    const float dx = pos.x - 0.5f * (b.lo.x + b.hi.x);
+    const float dy = pos.y - 0.5f * (b.lo.y + b.hi.y);
+    const float big_r = 0.5f * std::min(b.width(), b.height());
+    inside = dx * dx + dy * dy <= big_r * big_r;
+  } else {
+    inside = pos.x >= b.lo.x && pos.x <= b.hi.x && pos.y >= b.lo.y && pos.y <= b.hi.y;
+  }
+  if (!inside) {
+    return invalid_input(fmt::format(
+        "particle at ({}, {}) is outside the world [{}, {}] x [{}, {}]{}", pos.x, pos.y, b.lo.x,
+        b.hi.x, b.lo.y, b.hi.y, def_.container == Container::circle ? " (circle container)" : ""));
+  }
   const float hh = h();
   p_.x.push_back(pos.x);
   p_.y.push_back(pos.y);

@@ -122,6 +122,30 @@ TEST(Cli, bench_usage_errors_exit_2) {
   EXPECT_THAT(r.err, HasSubstr("diameter"));
 }
 
+TEST(Cli, run_simulates_a_csv_and_reports_rows_outside_the_world) {
+  const std::string in = write("state.csv", "x,y,r\n0,0,0.003\n0.5,0.5,0.003\n0.5,0.503,0.003\n");
+  const std::string out = std::string(SPATIA_TEST_TMP) + "/final." + std::to_string(getpid()) + ".csv";
+  Outcome r = run("particles run --input " + in + " --frames 30 --json --quiet -o " + out);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["particles"].get<int>(), 3);
+  EXPECT_EQ(j["non_finite"].get<int>(), 0);
+  EXPECT_EQ(j["outside"].get<int>(), 0);
+  std::ifstream f(out);
+  std::string header;
+  std::getline(f, header);
+  EXPECT_EQ(header, "x,y,r,vx,vy");
+  const std::string bad = write("outside.csv", "x,y,r\n0,0,0.003\n3,0,0.003\n");
+  r = run("particles run --input " + bad + " --frames 1 --quiet");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_THAT(r.err, HasSubstr("row 2: particle at (3, 0) is outside the world"));
+  const std::string big = write("big.csv", "x,y,r\n0,0,0.01\n");
+  r = run("particles run --input " + big + " --frames 1 --quiet");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_THAT(r.err, HasSubstr("row 1"));
+  EXPECT_THAT(r.err, HasSubstr("diameter"));
+}
+
 TEST(Cli, bench_json_prints_one_object_per_run) {
   const std::string csv = std::string(SPATIA_TEST_TMP) + "/bench." + std::to_string(getpid()) + ".csv";
   Outcome r = run("particles bench --scene lattice --backend naive,grid --threads 1,2 --n 300,600 "

@@ -322,13 +322,18 @@ TEST(World, speed_limit_holds_for_a_fast_particle) {
   EXPECT_LE(state_stats(w).max_speed, w.def().max_speed * (1.0 + 1e-4));
 }
 
-TEST(World, particles_added_outside_are_brought_inside) {
+TEST(World, particles_outside_the_world_are_refused_and_wall_overlaps_fixed) {
   World w = make();
-  ASSERT_TRUE(w.add({5.0f, -7.0f}, 0.003f).ok());
-  ASSERT_TRUE(w.add({-3.0f, 0.5f}, 0.003f).ok());
+  EXPECT_TRUE(contains(w.add({5.0f, -7.0f}, 0.003f), "outside the world"));
+  EXPECT_TRUE(contains(w.add({-1.5f, 0.5f}, 0.003f), "outside the world"));
+  ASSERT_TRUE(w.add({-1.0f, 1.0f}, 0.003f).ok());  // on the corner: inside, overlapping walls
   ThreadPool pool(1);
   w.step(pool);
-  expect_sane(w, 2, "outside");
+  expect_sane(w, 1, "corner");
+  WorldDef c = default_world_def();
+  c.container = Container::circle;
+  World wc = make(c);
+  EXPECT_TRUE(contains(wc.add({0.9f, 0.9f}, 0.003f), "circle container"));
 }
 
 TEST(World, switching_backend_and_grid_while_running_keeps_every_particle) {

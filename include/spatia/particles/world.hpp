@@ -98,8 +98,9 @@ class World {
   ~World();
 
   /// Adds a particle at `pos` with `radius` and initial velocity (world units / s).
-  /// Fails (and adds nothing) on a non-finite value, radius <= 0, a particle that does not
-  /// fit in the container, or one too large for a user-set grid.
+  /// Fails (and adds nothing) on a non-finite value, radius <= 0, a centre outside the
+  /// container, a particle that does not fit in it, or one too large for a user-set grid.
+  /// (A centre inside but closer to a wall than its radius is moved in by the next substep.)
   Status add(Vec2 pos, float radius, Vec2 velocity = {});
 
   /// Whether a particle of this radius could be added: it fits the container and a

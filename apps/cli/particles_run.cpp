@@ -1,0 +1,160 @@
+// spatia particles run — simulate a scene or a CSV of circles for N frames and write the
+// final state as CSV (x,y,r,vx,vy), with a summary on stderr (or JSON on stdout).
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "cli.hpp"
+#include "spatia/core/progress.hpp"
+#include "spatia/core/thread_pool.hpp"
+#include "spatia/core/timer.hpp"
+#include "spatia/particles/csv.hpp"
+#include "spatia/particles/stats.hpp"
+#include "spatia_scenes/particles.hpp"
+
+namespace spatia::cli {
+
+namespace {
+
+struct RunArgs {
+  std::string input;
+  std::string scene = "seed";
+  std::size_t n = 20000;
+  int frames = 600;
+  std::string backend = "grid";
+  std::string solver = "gauss-seidel";
+  int threads = 1;
+  int substeps = 8;
+  int iterations = 2;
+  int grid = 300;
+  std::string container = "box";
+  std::string output;
+  bool json = false;
+  bool quiet = false;
+};
+
+int run_sim(const RunArgs& a) {
+  using namespace particles;
+  auto backend = parse_backend(a.backend);
+  if (!backend) return report(backend.error());
+  auto mode = parse_solver_mode(a.solver);
+  if (!mode) return report(mode.error());
+  if (a.threads < 1 || a.threads > 1024)
+    return report(invalid_input(fmt::format("--threads: {} must be in 1..1024", a.threads)));
+  if (a.frames < 0) return report(invalid_input("--frames must be >= 0"));
+  if (a.grid < 0) return report(invalid_input("--grid must be >= 0"));
+  if (a.container != "box" && a.container != "circle")
+    return report(invalid_input(fmt::format("--container: '{}' (expected box or circle)", a.container)));
+  WorldDef def = default_world_def();
+  def.backend = *backend;
+  def.solver = *mode;
+  def.substeps = a.substeps;
+  def.iterations = a.iterations;
+  def.grid_cols = a.grid;
+  def.grid_rows = a.grid;
+  def.container = a.container == "circle" ? Container::circle : Container::box;
+
+  std::optional<scenes::ParticleSceneState> st;
+  if (!a.input.empty()) {
+    auto circles = read_circles_csv(a.input);
+    if (!circles) return report(circles.error());
+    auto world = World::create(def);
+    if (!world) return report(world.error());
+    world->reserve(circles->size());
+    for (std::size_t i = 0; i < circles->size(); ++i) {
+      const Status s = world->add({static_cast<float>(circles->x[i]), static_cast<float>(circles->y[i])},
+                                  static_cast<float>(circles->r[i]));
+      // Data line i+2 assumes no blank lines before it; the row number is exact.
+      if (!s) return report(invalid_input(fmt::format("{}: row {}: {}", a.input, i + 1, s.error().message)));
+    }
+    st.emplace(scenes::ParticleSceneState{std::move(world).value(), {}});
+  } else {
+    auto scene = scenes::parse_particle_scene(a.scene);
+    if (!scene) return report(scene.error());
+    scenes::ParticleSceneDef sd;
+    sd.scene = *scene;
+    sd.n = a.n;
+    auto made = scenes::make_particle_scene(sd, def);
+    if (!made) return report(made.error());
+    st.emplace(std::move(made).value());
+  }
+  ThreadPool pool(a.threads);
+  Progress progress("particles run", static_cast<std::size_t>(a.frames), !a.quiet);
+  Stopwatch sw;
+  for (int f = 0; f < a.frames; ++f) {
+    if (Status s = st->step(pool); !s) return report(s.error());
+    progress.set(static_cast<std::size_t>(f + 1));
+  }
+  const double seconds = sw.seconds();
+  progress.finish();
+  const World& w = st->world;
+  const OverlapStats ov = overlap_stats(w, pool);
+  const StateStats ss = state_stats(w);
+  if (!a.output.empty()) {
+    const std::string tmp = a.output + ".tmp";
+    {
+      std::ofstream out(tmp, std::ios::trunc);
+      if (!out) return report(Error{ErrorCode::io, fmt::format("{}: cannot open for writing", tmp)});
+      out << "x,y,r,vx,vy\n";
+      const auto& p = w.particles();
+      const double h = w.h();
+      for (std::size_t i = 0; i < p.size(); ++i) {
+        out << fmt::format("{},{},{},{},{}\n", p.x[i], p.y[i], p.r[i], (p.x[i] - p.px[i]) / h,
+                           (p.y[i] - p.py[i]) / h);
+      }
+      out.close();
+      if (!out) {
+        std::filesystem::remove(tmp);
+        return report(Error{ErrorCode::io, fmt::format("{}: write failed", tmp)});
+      }
+    }
+    std::error_code ec;
+    std::filesystem::rename(tmp, a.output, ec);
+    if (ec) return report(Error{ErrorCode::io, fmt::format("{}: {}", a.output, ec.message())});
+  }
+  const nlohmann::json j = {{"particles", w.size()},
+                            {"frames", a.frames},
+                            {"backend", backend_name(w.def().backend)},
+                            {"threads", a.threads},
+                            {"ms_per_frame", a.frames ? seconds * 1e3 / a.frames : 0.0},
+                            {"contacts", ov.contacts},
+                            {"mean_pen_over_d", ov.mean_pen_over_d},
+                            {"max_pen_over_d", ov.max_pen_over_d},
+                            {"kinetic_energy", ss.kinetic_energy},
+                            {"max_speed", ss.max_speed},
+                            {"max_height", ss.max_height},
+                            {"non_finite", ss.non_finite},
+                            {"outside", ss.outside}};
+  if (a.json) {
+    std::printf("%s\n", j.dump().c_str());
+  } else if (!a.quiet) {
+    std::fprintf(stderr, "%s\n", j.dump(1).c_str());
+  }
+  return kExitOk;
+}
+
+}  // namespace
+
+void add_particles_run(CLI::App& group, std::function<int()>& run) {
+  auto a = std::make_shared<RunArgs>();
+  CLI::App* cmd = group.add_subcommand("run", "Simulate a scene or a CSV of circles; write the final state");
+  cmd->add_option("--input,-i", a->input, "Start from this CSV (header naming x, y, r) instead of a scene");
+  cmd->add_option("--scene", a->scene, "seed, lattice, uniform or clustered")->capture_default_str();
+  cmd->add_option("--n", a->n, "Particles in the scene")->capture_default_str();
+  cmd->add_option("--frames", a->frames, "Frames to simulate")->capture_default_str();
+  cmd->add_option("--backend,-b", a->backend, "naive or grid")->capture_default_str();
+  cmd->add_option("--solver", a->solver, "gauss-seidel or jacobi (grid)")->capture_default_str();
+  cmd->add_option("--threads,-t", a->threads, "Worker threads")->capture_default_str();
+  cmd->add_option("--substeps", a->substeps, "Substeps per frame")->capture_default_str();
+  cmd->add_option("--iterations", a->iterations, "Collision passes per substep")->capture_default_str();
+  cmd->add_option("--grid", a->grid, "Grid cells across and up (0 = automatic)")->capture_default_str();
+  cmd->add_option("--container", a->container, "box or circle")->capture_default_str();
+  cmd->add_option("--output,-o", a->output, "Final state as CSV x,y,r,vx,vy");
+  cmd->add_flag("--json", a->json, "Print the summary as one JSON object on stdout");
+  cmd->add_flag("--quiet", a->quiet, "No progress bar or summary");
+  cmd->callback([a, &run] { run = [a] { return run_sim(*a); }; });
+}
+
+}  // namespace spatia::cli
