@@ -52,6 +52,7 @@ def main(path, out):
             ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o")
             ax.set_xlabel("grid cells across (square grid)")
             ax.set_ylabel("ms per frame")
+            ax.set_yscale("log")
             ax.set_title(f"grid-size sweep, N={sel[0]['n']}, {sel[0]['threads']} thread(s)")
         elif sweep == "ratio":
             pts = sorted((float(r["cell_over_d"]), float(r["ms_per_frame"]),
