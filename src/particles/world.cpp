@@ -141,6 +141,15 @@ Status World::set_params(const WorldDef& def) {
   const Backend backend = next.backend;
   const bool new_solver = backend != def_.backend || next.reference_kernels != def_.reference_kernels;
   next.backend = def_.backend;
+  // Verlet keeps velocity as the displacement over one substep: when the substep length
+  // changes, rescale it so that every particle keeps its velocity.
+  const float ratio = (next.dt / static_cast<float>(next.substeps)) / h();
+  if (ratio != 1.0f) {
+    for (std::size_t i = 0; i < p_.size(); ++i) {
+      p_.px[i] = p_.x[i] - (p_.x[i] - p_.px[i]) * ratio;
+      p_.py[i] = p_.y[i] - (p_.y[i] - p_.py[i]) * ratio;
+    }
+  }
   def_ = next;
   if (new_solver) return set_backend(backend);
   return {};

@@ -356,6 +356,19 @@ TEST(World, switching_backend_and_grid_while_running_keeps_every_particle) {
   EXPECT_GT(st->world.size(), 1000u);
 }
 
+TEST(World, changing_substeps_keeps_velocities) {
+  World w = make();
+  ASSERT_TRUE(w.add({0.0f, 0.0f}, 0.003f, {0.3f, -0.2f}).ok());
+  const double h8 = w.h();
+  WorldDef d = w.def();
+  d.substeps = 4;
+  ASSERT_TRUE(w.set_params(d).ok());
+  const auto& p = w.particles();
+  EXPECT_NEAR((p.x[0] - p.px[0]) / w.h(), 0.3, 1e-4);
+  EXPECT_NEAR((p.y[0] - p.py[0]) / w.h(), -0.2, 1e-4);
+  EXPECT_NEAR(w.h(), 2.0 * h8, 1e-9);
+}
+
 TEST(World, memory_stays_under_64_bytes_a_particle) {
   scenes::ParticleSceneDef sd;
   sd.scene = scenes::ParticleScene::lattice;

@@ -117,7 +117,9 @@ class World {
   /// Sets the grid size (0,0 = automatic). Fails if a cell would be smaller than the largest
   /// diameter or the grid would need more memory than allowed (kMaxGridCells).
   Status set_grid(int cols, int rows);
-  /// Sets substeps, response, iterations, solver mode, damping, gravity, max speed.
+  /// Sets substeps, dt, response, iterations, solver mode, damping, gravity, max speed and
+  /// backend while running (bounds and container stay). Velocities are kept when the
+  /// substep length changes.
   Status set_params(const WorldDef& def);
 
   const WorldDef& def() const { return def_; }
