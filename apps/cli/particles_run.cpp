@@ -33,6 +33,7 @@ struct RunArgs {
   std::string output;
   bool json = false;
   bool quiet = false;
+  bool scale_world = false;
 };
 
 int run_sim(const RunArgs& a) {
@@ -76,6 +77,7 @@ int run_sim(const RunArgs& a) {
     scenes::ParticleSceneDef sd;
     sd.scene = *scene;
     sd.n = a.n;
+    sd.scale_world = a.scale_world;
     auto made = scenes::make_particle_scene(sd, def);
     if (!made) return report(made.error());
     st.emplace(std::move(made).value());
@@ -152,6 +154,7 @@ void add_particles_run(CLI::App& group, std::function<int()>& run) {
   cmd->add_option("--grid", a->grid, "Grid cells across and up (0 = automatic)")->capture_default_str();
   cmd->add_option("--container", a->container, "box or circle")->capture_default_str();
   cmd->add_option("--output,-o", a->output, "Final state as CSV x,y,r,vx,vy");
+  cmd->add_flag("--scale-world", a->scale_world, "Grow the world with N (study density)");
   cmd->add_flag("--json", a->json, "Print the summary as one JSON object on stdout");
   cmd->add_flag("--quiet", a->quiet, "No progress bar or summary");
   cmd->callback([a, &run] { run = [a] { return run_sim(*a); }; });

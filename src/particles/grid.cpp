@@ -29,8 +29,8 @@
 // lines.) The counting sort is stable, so its output is unique.
 //
 // Jacobi computes each particle's push from all 8 neighbouring cells at the same
-// positions and writes only that particle; it is the scheme the GPU uses, kept here as its
-// CPU twin.
+// positions and writes only that particle: the scheme a one-thread-per-particle GPU
+// backend uses (issue 3), so that backend will have a CPU twin to be checked against.
 #include <algorithm>
 #include <cassert>
 #include <cstdint>

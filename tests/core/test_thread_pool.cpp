@@ -46,6 +46,14 @@ TEST(ThreadPool, threads_pool_is_reusable_many_times) {
   EXPECT_EQ(sum.load(), 2000L * 10);
 }
 
+TEST(ThreadPool, threads_more_chunks_than_one_ticket_holds) {
+  ThreadPool pool(2);
+  const std::size_t chunks = (std::size_t{1} << 20) + 37;  // the ticket's chunk field is 20 bits
+  std::vector<unsigned char> hits(chunks, 0);
+  pool.run_chunks(chunks, [&](std::size_t c) { hits[c] += 1; });
+  for (std::size_t c = 0; c < chunks; ++c) ASSERT_EQ(hits[c], 1) << c;
+}
+
 TEST(Timer, median_of_odd_and_even_samples) {
   EXPECT_EQ(median({}), 0.0);
   EXPECT_EQ(median({3.0, 1.0, 2.0}), 2.0);
