@@ -1,7 +1,8 @@
 # ---- core ----------------------------------------------------------------------------------
 add_library(spatia_core
   core/thread_pool.cpp
-  core/progress.cpp)
+  core/progress.cpp
+  core/file_io.cpp)
 target_include_directories(spatia_core PUBLIC ${PROJECT_SOURCE_DIR}/include)
 target_link_libraries(spatia_core PUBLIC Threads::Threads PRIVATE spatia_warnings)
 target_compile_features(spatia_core PUBLIC cxx_std_20)

@@ -1,11 +1,11 @@
 // spatia particles pairs — the overlap pair query on a CSV of circles.
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <memory>
 #include <string>
 
 #include "cli.hpp"
+#include "spatia/core/file_io.hpp"
 #include "spatia/core/thread_pool.hpp"
 #include "spatia/particles/csv.hpp"
 #include "spatia/particles/pairs.hpp"
@@ -47,24 +47,7 @@ int run_pairs(const PairsArgs& a) {
     }
     return kExitOk;
   }
-  // Write beside the target and rename, so a failure never leaves half a file.
-  const std::string tmp = a.output + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) return report(Error{ErrorCode::io, fmt::format("{}: cannot open for writing", tmp)});
-    out.write(text.data(), static_cast<std::streamsize>(text.size()));
-    out.flush();
-    if (!out) {
-      std::remove(tmp.c_str());
-      return report(Error{ErrorCode::io, fmt::format("{}: write failed", tmp)});
-    }
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, a.output, ec);
-  if (ec) {
-    std::remove(tmp.c_str());
-    return report(Error{ErrorCode::io, fmt::format("{}: cannot rename into place: {}", a.output, ec.message())});
-  }
+  if (Status s = write_file_atomic(a.output, text); !s) return report(s.error());
   return kExitOk;
 }
 

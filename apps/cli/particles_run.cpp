@@ -1,12 +1,11 @@
 // spatia particles run — simulate a scene or a CSV of circles for N frames and write the
 // final state as CSV (x,y,r,vx,vy), with a summary on stderr (or JSON on stdout).
-#include <filesystem>
-#include <fstream>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
 
 #include "cli.hpp"
+#include "spatia/core/file_io.hpp"
 #include "spatia/core/progress.hpp"
 #include "spatia/core/thread_pool.hpp"
 #include "spatia/core/timer.hpp"
@@ -95,26 +94,14 @@ int run_sim(const RunArgs& a) {
   const OverlapStats ov = overlap_stats(w, pool);
   const StateStats ss = state_stats(w);
   if (!a.output.empty()) {
-    const std::string tmp = a.output + ".tmp";
-    {
-      std::ofstream out(tmp, std::ios::trunc);
-      if (!out) return report(Error{ErrorCode::io, fmt::format("{}: cannot open for writing", tmp)});
-      out << "x,y,r,vx,vy\n";
-      const auto& p = w.particles();
-      const double h = w.h();
-      for (std::size_t i = 0; i < p.size(); ++i) {
-        out << fmt::format("{},{},{},{},{}\n", p.x[i], p.y[i], p.r[i], (p.x[i] - p.px[i]) / h,
-                           (p.y[i] - p.py[i]) / h);
-      }
-      out.close();
-      if (!out) {
-        std::filesystem::remove(tmp);
-        return report(Error{ErrorCode::io, fmt::format("{}: write failed", tmp)});
-      }
+    std::string text = "x,y,r,vx,vy\n";
+    const auto& p = w.particles();
+    const double h = w.h();
+    for (std::size_t i = 0; i < p.size(); ++i) {
+      fmt::format_to(std::back_inserter(text), "{},{},{},{},{}\n", p.x[i], p.y[i], p.r[i],
+                     (p.x[i] - p.px[i]) / h, (p.y[i] - p.py[i]) / h);
     }
-    std::error_code ec;
-    std::filesystem::rename(tmp, a.output, ec);
-    if (ec) return report(Error{ErrorCode::io, fmt::format("{}: {}", a.output, ec.message())});
+    if (Status s = write_file_atomic(a.output, text); !s) return report(s.error());
   }
   const nlohmann::json j = {{"particles", w.size()},
                             {"frames", a.frames},

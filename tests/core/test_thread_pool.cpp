@@ -1,9 +1,14 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <unistd.h>
 #include <numeric>
 #include <vector>
 
+#include "spatia/core/file_io.hpp"
 #include "spatia/core/thread_pool.hpp"
 #include "spatia/core/timer.hpp"
 
@@ -52,6 +57,29 @@ TEST(ThreadPool, threads_more_chunks_than_one_ticket_holds) {
   std::vector<unsigned char> hits(chunks, 0);
   pool.run_chunks(chunks, [&](std::size_t c) { hits[c] += 1; });
   for (std::size_t c = 0; c < chunks; ++c) ASSERT_EQ(hits[c], 1) << c;
+}
+
+TEST(FileIo, atomic_write_replaces_the_file_and_leaves_nothing_on_failure) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / ("spatia_io_" + std::to_string(getpid()));
+  fs::create_directories(dir);
+  const std::string path = (dir / "out.txt").string();
+  ASSERT_TRUE(write_file_atomic(path, "first").ok());
+  ASSERT_TRUE(write_file_atomic(path, "second").ok());
+  std::ifstream in(path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  EXPECT_EQ(ss.str(), "second");
+  EXPECT_FALSE(fs::exists(path + ".tmp"));
+  // A directory where the file should go: the rename fails, the directory stays.
+  fs::create_directories(dir / "taken");
+  Status s = write_file_atomic((dir / "taken").string(), "x");
+  EXPECT_FALSE(s.ok());
+  EXPECT_TRUE(fs::is_directory(dir / "taken"));
+  EXPECT_FALSE(fs::exists((dir / "taken").string() + ".tmp"));
+  // A missing folder: cannot open.
+  EXPECT_FALSE(write_file_atomic((dir / "no" / "such" / "f").string(), "x").ok());
+  fs::remove_all(dir);
 }
 
 TEST(Timer, median_of_odd_and_even_samples) {
