@@ -41,18 +41,6 @@ float pick_radius(Rng& rng, float r, float rmax) {
   return rmax > r ? static_cast<float>(rng.uniform(r, rmax)) : r;
 }
 
-// Whether a particle of radius r at (x, y) lies wholly inside the world's container.
-bool fits(const WorldDef& d, float x, float y, float r) {
-  const Box2& b = d.bounds;
-  if (d.container == particles::Container::circle) {
-    const float dx = x - 0.5f * (b.lo.x + b.hi.x);
-    const float dy = y - 0.5f * (b.lo.y + b.hi.y);
-    const float lim = 0.5f * std::min(b.width(), b.height()) - r;
-    return lim >= 0.0f && dx * dx + dy * dy <= lim * lim;
-  }
-  return x >= b.lo.x + r && x <= b.hi.x - r && y >= b.lo.y + r && y <= b.hi.y - r;
-}
-
 }  // namespace
 
 Result<std::size_t> RainEmitter::emit(World& world) {
@@ -73,7 +61,7 @@ Result<std::size_t> RainEmitter::emit(World& world) {
       const float r = pick_radius(rng, radius, radius_max);
       const float jitter = static_cast<float>(rng.uniform(-0.15, 0.15)) * rm;
       const float x = b.lo.x + rm + pitch * (static_cast<float>(k) + 0.5f) + jitter;
-      if (!fits(world.def(), x, y, rm)) continue;
+      if (!particles::inside_container(world.def(), {x, y}, rm)) continue;
       if (Status s = world.add({x, y}, r, {0.0f, -speed}); !s) return s.error();
       ++added;
       --remaining;
@@ -153,7 +141,7 @@ Result<ParticleSceneState> make_particle_scene(const ParticleSceneDef& s, const 
       for (std::size_t k = 0; k < cols * rows && placed < s.n; ++k) {
         const float x = b.lo.x + rmax + d * static_cast<float>(k % cols);
         const float y = b.lo.y + rmax + d * static_cast<float>(k / cols);
-        if (!fits(wd, x, y, rmax)) continue;
+        if (!particles::inside_container(wd, {x, y}, rmax)) continue;
         if (Status e = add(x, y, pick_radius(rng, s.radius, s.radius_max)); !e) return e.error();
         ++placed;
       }
@@ -171,7 +159,7 @@ Result<ParticleSceneState> make_particle_scene(const ParticleSceneDef& s, const 
         do {  // the box, or the circle inside it (78% accepted)
           x = static_cast<float>(rng.uniform(b.lo.x + rmax, b.hi.x - rmax));
           y = static_cast<float>(rng.uniform(b.lo.y + rmax, b.hi.y - rmax));
-        } while (!fits(wd, x, y, rmax) && ++tries < 1000);
+        } while (!particles::inside_container(wd, {x, y}, rmax) && ++tries < 1000);
         if (tries == 1000) {
           return invalid_input(fmt::format("scene uniform: no room for radius {} in the container", rmax));
         }
@@ -186,7 +174,7 @@ Result<ParticleSceneState> make_particle_scene(const ParticleSceneDef& s, const 
         do {
           c = {static_cast<float>(rng.uniform(b.lo.x + 0.2 * b.width(), b.hi.x - 0.2 * b.width())),
                static_cast<float>(rng.uniform(b.lo.y + 0.2 * b.height(), b.hi.y - 0.2 * b.height()))};
-        } while (!fits(wd, c.x, c.y, 0.1f * std::min(b.width(), b.height())));
+        } while (!particles::inside_container(wd, c, 0.1f * std::min(b.width(), b.height())));
       }
       const double sigma = 0.05 * std::min(b.width(), b.height());
       for (std::size_t k = 0; k < s.n; ++k) {
@@ -196,7 +184,7 @@ Result<ParticleSceneState> make_particle_scene(const ParticleSceneDef& s, const 
         do {  // a few sigma at most from a centre that is well inside
           x = static_cast<float>(c.x + sigma * rng.normal());
           y = static_cast<float>(c.y + sigma * rng.normal());
-        } while (!fits(wd, x, y, rmax) && ++tries < 100);
+        } while (!particles::inside_container(wd, {x, y}, rmax) && ++tries < 100);
         if (tries == 100) {
           x = c.x;
           y = c.y;

@@ -214,25 +214,31 @@ void print_header() {
               "B/part");
 }
 
-template <class T>
-Status parse_list(const std::vector<std::string>& in, std::vector<T>& out, const char* flag) {
-  out.clear();
+// "a,b" "c" -> {"a", "b", "c"}: flags take comma-separated lists, repeated or not.
+std::vector<std::string> split_commas(const std::vector<std::string>& in) {
+  std::vector<std::string> out;
   for (const auto& item : in) {
     std::size_t start = 0;
     while (start <= item.size()) {
       const std::size_t comma = std::min(item.find(',', start), item.size());
-      const std::string tok = item.substr(start, comma - start);
-      if (!tok.empty()) {
-        char* end = nullptr;
-        errno = 0;
-        const long long v = std::strtoll(tok.c_str(), &end, 10);
-        if (end == tok.c_str() || *end != '\0' || errno != 0 || v <= 0) {
-          return invalid_input(fmt::format("{}: '{}' is not a positive integer", flag, tok));
-        }
-        out.push_back(static_cast<T>(v));
-      }
+      if (comma > start) out.push_back(item.substr(start, comma - start));
       start = comma + 1;
     }
+  }
+  return out;
+}
+
+template <class T>
+Status parse_list(const std::vector<std::string>& in, std::vector<T>& out, const char* flag) {
+  out.clear();
+  for (const auto& tok : split_commas(in)) {
+    char* end = nullptr;
+    errno = 0;
+    const long long v = std::strtoll(tok.c_str(), &end, 10);
+    if (end == tok.c_str() || *end != '\0' || errno != 0 || v <= 0) {
+      return invalid_input(fmt::format("{}: '{}' is not a positive integer", flag, tok));
+    }
+    out.push_back(static_cast<T>(v));
   }
   if (out.empty()) return invalid_input(fmt::format("{}: empty list", flag));
   return {};
@@ -260,16 +266,7 @@ int run_bench(BenchArgs a, const std::vector<std::string>& n_raw,
       return report(invalid_input(fmt::format("--n: {} is more than 2^31", n)));
   std::vector<Backend> backends;
   {
-    std::vector<std::string> names;
-    for (const auto& b : backend_raw.empty() ? a.backends : backend_raw) {
-      std::size_t s = 0;
-      while (s <= b.size()) {
-        const std::size_t c = std::min(b.find(',', s), b.size());
-        if (c > s) names.push_back(b.substr(s, c - s));
-        s = c + 1;
-      }
-    }
-    for (const auto& name : names) {
+    for (const auto& name : split_commas(backend_raw.empty() ? a.backends : backend_raw)) {
       auto b = particles::parse_backend(name);
       if (!b) return report(b.error());
       if (!particles::backend_available(*b)) {
@@ -285,22 +282,16 @@ int run_bench(BenchArgs a, const std::vector<std::string>& n_raw,
   if (a.warmup < 0) return report(invalid_input("--warmup must be >= 0"));
   if (!(a.max_seconds > 0.0)) return report(invalid_input("--max-seconds must be > 0"));
   if (a.grid < 0) return report(invalid_input("--grid must be >= 0"));
-  if (!particles::parse_solver_mode(a.solver)) return report(particles::parse_solver_mode(a.solver).error());
+  if (auto m = particles::parse_solver_mode(a.solver); !m) return report(m.error());
   std::vector<std::string> sweeps;
-  {
-    std::size_t s = 0;
-    while (s <= a.sweep.size()) {
-      const std::size_t c = std::min(a.sweep.find(',', s), a.sweep.size());
-      std::string w = a.sweep.substr(s, c - s);
-      if (w == "all") {
-        sweeps.insert(sweeps.end(), {"n", "maxn", "grid", "ratio"});
-      } else if (w == "n" || w == "maxn" || w == "grid" || w == "ratio") {
-        sweeps.push_back(w);
-      } else if (!w.empty()) {
-        return report(invalid_input(
-            fmt::format("--sweep: unknown '{}' (expected n, maxn, grid, ratio or all)", w)));
-      }
-      s = c + 1;
+  for (const auto& w : split_commas({a.sweep})) {
+    if (w == "all") {
+      sweeps.insert(sweeps.end(), {"n", "maxn", "grid", "ratio"});
+    } else if (w == "n" || w == "maxn" || w == "grid" || w == "ratio") {
+      sweeps.push_back(w);
+    } else {
+      return report(invalid_input(
+          fmt::format("--sweep: unknown '{}' (expected n, maxn, grid, ratio or all)", w)));
     }
   }
 

@@ -36,10 +36,7 @@ StateStats state_stats(const World& world) {
   const WorldDef& d = world.def();
   const double h = world.h();
   StateStats s;
-  const double cx = 0.5 * (d.bounds.lo.x + d.bounds.hi.x);
-  const double cy = 0.5 * (d.bounds.lo.y + d.bounds.hi.y);
-  const double big_r = 0.5 * std::min(d.bounds.width(), d.bounds.height());
-  constexpr double kTol = 1e-5;
+  constexpr float kTol = 1e-5f;
   double sum_y = 0.0;
   s.max_height = -1e300;
   for (std::size_t i = 0; i < p.size(); ++i) {
@@ -49,13 +46,7 @@ StateStats state_stats(const World& world) {
       continue;
     }
     const double r = p.r[i];
-    bool inside;
-    if (d.container == Container::circle) {
-      inside = std::hypot(p.x[i] - cx, p.y[i] - cy) <= big_r - r + kTol;
-    } else {
-      inside = p.x[i] >= d.bounds.lo.x + r - kTol && p.x[i] <= d.bounds.hi.x - r + kTol &&
-               p.y[i] >= d.bounds.lo.y + r - kTol && p.y[i] <= d.bounds.hi.y - r + kTol;
-    }
+    const bool inside = inside_container(d, {p.x[i], p.y[i]}, p.r[i], kTol);
     if (!inside) ++s.outside;
     const double vx = (static_cast<double>(p.x[i]) - p.px[i]) / h;
     const double vy = (static_cast<double>(p.y[i]) - p.py[i]) / h;

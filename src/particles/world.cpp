@@ -100,6 +100,18 @@ Status validate(const WorldDef& d) {
   return check_grid(d, d.grid_cols, d.grid_rows, 0.0f);
 }
 
+bool inside_container(const WorldDef& d, Vec2 c, float r, float slack) {
+  const Box2& b = d.bounds;
+  if (d.container == Container::circle) {
+    const float dx = c.x - 0.5f * (b.lo.x + b.hi.x);
+    const float dy = c.y - 0.5f * (b.lo.y + b.hi.y);
+    const float lim = 0.5f * std::min(b.width(), b.height()) - r + slack;
+    return lim >= 0.0f && dx * dx + dy * dy <= lim * lim;
+  }
+  return c.x >= b.lo.x + r - slack && c.x <= b.hi.x - r + slack && c.y >= b.lo.y + r - slack &&
+         c.y <= b.hi.y - r + slack;
+}
+
 World::World() = default;
 World::World(World&&) noexcept = default;
 World& World::operator=(World&&) noexcept = default;
@@ -174,17 +186,8 @@ Status World::add(Vec2 pos, float radius, Vec2 velocity) {
                                      pos.x, pos.y, radius, velocity.x, velocity.y));
   }
   if (Status s = check_radius(radius); !s) return s;
-  const Box2& b = def_.bounds;
-  bool inside;
-  if (def_.container == Container::circle) {
-    const float dx = pos.x - 0.5f * (b.lo.x + b.hi.x);
-    const float dy = pos.y - 0.5f * (b.lo.y + b.hi.y);
-    const float big_r = 0.5f * std::min(b.width(), b.height());
-    inside = dx * dx + dy * dy <= big_r * big_r;
-  } else {
-    inside = pos.x >= b.lo.x && pos.x <= b.hi.x && pos.y >= b.lo.y && pos.y <= b.hi.y;
-  }
-  if (!inside) {
+  if (!inside_container(def_, pos, 0.0f)) {
+    const Box2& b = def_.bounds;
     return invalid_input(fmt::format(
         "particle at ({}, {}) is outside the world [{}, {}] x [{}, {}]{}", pos.x, pos.y, b.lo.x,
         b.hi.x, b.lo.y, b.hi.y, def_.container == Container::circle ? " (circle container)" : ""));

@@ -207,6 +207,19 @@ TEST(World, coincident_particles_separate_without_nan) {
 }
 
 // ---- determinism ----
+// Builds scene `sd` in a world made from `d`, runs `frames` frames on `threads` threads and
+// hashes the final positions.
+std::uint64_t scene_hash(const WorldDef& d, const scenes::ParticleSceneDef& sd, int threads,
+                         int frames) {
+  auto st = scenes::make_particle_scene(sd, d);
+  EXPECT_TRUE(st.ok());
+  if (!st.ok()) return 0;
+  ThreadPool pool(threads);
+  for (int f = 0; f < frames; ++f) EXPECT_TRUE(st->step(pool).ok());
+  EXPECT_EQ(st->world.size(), sd.n);
+  return state_hash(st->world);
+}
+
 std::uint64_t run_hash(Backend b, SolverMode mode, int threads, std::size_t n, int frames,
                        scenes::ParticleScene scene = scenes::ParticleScene::seed) {
   WorldDef d = default_world_def();
@@ -215,12 +228,7 @@ std::uint64_t run_hash(Backend b, SolverMode mode, int threads, std::size_t n, i
   scenes::ParticleSceneDef sd;
   sd.scene = scene;
   sd.n = n;
-  auto st = scenes::make_particle_scene(sd, d);
-  EXPECT_TRUE(st.ok());
-  ThreadPool pool(threads);
-  for (int f = 0; f < frames; ++f) EXPECT_TRUE(st->step(pool).ok());
-  EXPECT_EQ(st->world.size(), n);
-  return state_hash(st->world);
+  return scene_hash(d, sd, threads, frames);
 }
 
 TEST(World, threads_grid_gauss_seidel_is_bitwise_identical_for_any_thread_count) {
@@ -241,6 +249,27 @@ TEST(World, threads_grid_jacobi_is_bitwise_identical_for_any_thread_count) {
 TEST(World, threads_naive_is_bitwise_identical_for_any_thread_count) {
   const std::uint64_t one = run_hash(Backend::naive, SolverMode::jacobi, 1, 600, 20);
   for (int t : {2, 3}) EXPECT_EQ(run_hash(Backend::naive, SolverMode::jacobi, t, 600, 20), one) << t;
+}
+
+// The naive backend's vectorised block test against its plain loop: the same pushes in the
+// same order, so bitwise the same state.
+TEST(World, naive_block_test_matches_the_plain_loop_bitwise) {
+  for (auto scene : {scenes::ParticleScene::uniform, scenes::ParticleScene::clustered}) {
+    std::uint64_t hashes[2];
+    for (int ref = 0; ref < 2; ++ref) {
+      WorldDef d = default_world_def();
+      d.backend = Backend::naive;
+      d.reference_kernels = ref == 1;
+      d.grid_cols = 0;
+      d.grid_rows = 0;
+      scenes::ParticleSceneDef sd;
+      sd.scene = scene;
+      sd.n = 1000;
+      sd.radius_max = 0.006f;
+      hashes[ref] = scene_hash(d, sd, 2, 5);
+    }
+    EXPECT_EQ(hashes[0], hashes[1]) << scenes::particle_scene_name(scene);
+  }
 }
 
 TEST(World, same_run_twice_gives_the_same_state) {
@@ -392,33 +421,3 @@ TEST(World, lattice_that_does_not_fit_is_an_error) {
 }  // namespace
 }  // namespace spatia::particles
 
-namespace spatia::particles {
-namespace {
-
-// The naive backend's vectorised block test against its plain loop: the same pushes in the
-// same order, so bitwise the same state.
-TEST(World, naive_block_test_matches_the_plain_loop_bitwise) {
-  for (auto scene : {scenes::ParticleScene::uniform, scenes::ParticleScene::clustered}) {
-    std::uint64_t hashes[2];
-    for (int ref = 0; ref < 2; ++ref) {
-      WorldDef d = default_world_def();
-      d.backend = Backend::naive;
-      d.reference_kernels = ref == 1;
-      scenes::ParticleSceneDef sd;
-      sd.scene = scene;
-      sd.n = 1000;
-      sd.radius_max = 0.006f;
-      d.grid_cols = 0;
-      d.grid_rows = 0;
-      auto st = scenes::make_particle_scene(sd, d);
-      ASSERT_TRUE(st.ok());
-      ThreadPool pool(2);
-      for (int f = 0; f < 5; ++f) ASSERT_TRUE(st->step(pool).ok());
-      hashes[ref] = state_hash(st->world);
-    }
-    EXPECT_EQ(hashes[0], hashes[1]) << scenes::particle_scene_name(scene);
-  }
-}
-
-}  // namespace
-}  // namespace spatia::particles

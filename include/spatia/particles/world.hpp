@@ -69,6 +69,10 @@ WorldDef default_world_def();
 /// Checks a WorldDef; the error names the first bad field.
 Status validate(const WorldDef& def);
 
+/// Whether a circle of radius r centred at c lies inside the def's container (box: the
+/// bounds; circle: centred in them, radius half the shorter side), allowing `slack`.
+bool inside_container(const WorldDef& def, Vec2 c, float r, float slack = 0.0f);
+
 /// Particle state, structure of arrays. Index i is stable for the life of the world.
 struct ParticleArrays {
   std::vector<float> x, y;    // position
