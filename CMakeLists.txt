@@ -28,7 +28,7 @@ target_compile_options(spatia_warnings INTERFACE
   $<$<COMPILE_LANGUAGE:CXX>:-Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion -Werror>)
 
 if(SPATIA_SANITIZE)
-  add_compile_options(-fsanitize=${SPATIA_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_compile_options($<$<COMPILE_LANGUAGE:CXX>:-fsanitize=${SPATIA_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all>)
   add_link_options(-fsanitize=${SPATIA_SANITIZE})
 endif()
 
@@ -65,6 +65,14 @@ if(NOT SPATIA_CUDA STREQUAL "OFF")
       set(CMAKE_CUDA_ARCHITECTURES 89-real 90)
     endif()
     enable_language(CUDA)
+    # Debian 12's CMake 3.25 knows no C++20 flag for nvcc: teach it.
+    if(NOT CMAKE_CUDA20_STANDARD_COMPILE_OPTION)
+      set(CMAKE_CUDA20_STANDARD_COMPILE_OPTION "-std=c++20")
+      set(CMAKE_CUDA20_EXTENSION_COMPILE_OPTION "-std=c++20")
+    endif()
+    set(CMAKE_CUDA_STANDARD 20)
+    set(CMAKE_CUDA_STANDARD_REQUIRED ON)
+    find_package(CUDAToolkit REQUIRED)
     set(SPATIA_HAVE_CUDA ON)
   elseif(SPATIA_CUDA STREQUAL "ON")
     message(FATAL_ERROR "SPATIA_CUDA=ON but no CUDA compiler was found")

@@ -18,8 +18,8 @@ void BM_GridSubstepLattice(benchmark::State& state) {
   d.solver = state.range(2) ? particles::SolverMode::jacobi : particles::SolverMode::gauss_seidel;
   auto st = scenes::make_particle_scene(sd, d);
   ThreadPool pool(static_cast<int>(state.range(1)));
-  for (int f = 0; f < 60; ++f) st->world.step(pool);
-  for (auto _ : state) st->world.substep(pool);
+  for (int f = 0; f < 60; ++f) (void)st->world.step(pool);
+  for (auto _ : state) (void)st->world.substep(pool);
   state.SetItemsProcessed(state.iterations() * state.range(0));
 }
 BENCHMARK(BM_GridSubstepLattice)->Args({100000, 1, 0})->Args({100000, 2, 0})->Args({100000, 1, 1})

@@ -76,8 +76,7 @@ Status ParticleSceneState::step(ThreadPool& pool) {
     if (e.remaining == 0) continue;
     if (auto added = e.emit(world); !added) return added.error();
   }
-  world.step(pool);
-  return {};
+  return world.step(pool);
 }
 
 bool ParticleSceneState::emitting() const {

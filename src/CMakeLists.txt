@@ -15,13 +15,22 @@ add_library(spatia_particles
   particles/grid.cpp
   particles/pairs.cpp
   particles/csv.cpp
-  particles/stats.cpp
-  # The CUDA backends (issue 3) will replace this stub when SPATIA_HAVE_CUDA is on.
-  particles/gpu_stub.cpp)
+  particles/stats.cpp)
+if(SPATIA_HAVE_CUDA)
+  target_sources(spatia_particles PRIVATE particles/gpu/solvers.cu particles/gpu/pairs.cu)
+  target_link_libraries(spatia_particles PUBLIC CUDA::cudart_static)
+  # No FMA contraction (as on the CPU, below) and IEEE sqrt/division (nvcc's default), so
+  # that naive-gpu reproduces the CPU naive backend bit for bit.
+  target_compile_options(spatia_particles PRIVATE
+    $<$<COMPILE_LANGUAGE:CUDA>:--fmad=false --Werror=all-warnings>)
+else()
+  target_sources(spatia_particles PRIVATE particles/gpu_stub.cpp)
+endif()
 target_link_libraries(spatia_particles PUBLIC spatia_core PRIVATE fmt::fmt spatia_warnings)
 # sqrtf must not set errno, so that the overlap loops vectorise; no other fast-math. No
 # FMA contraction either: the same build gives the same bits on every x86-64 level.
-target_compile_options(spatia_particles PRIVATE -fno-math-errno -ffp-contract=off)
+target_compile_options(spatia_particles PRIVATE
+  $<$<COMPILE_LANGUAGE:CXX>:-fno-math-errno -ffp-contract=off>)
 
 # ---- scenes (shared by tests, benchmarks and the viewer) -------------------------------------
 add_library(spatia_scenes ${PROJECT_SOURCE_DIR}/scenes/particles.cpp)

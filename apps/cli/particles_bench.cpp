@@ -131,7 +131,7 @@ Result<RunResult> run_one(const BenchArgs& a, const RunSpec& spec) {
   Stopwatch budget;
   for (int f = 0; f < spec.frames; ++f) {
     Stopwatch sw;
-    st->world.step(pool);
+    if (Status s = st->world.step(pool); !s) return s.error();
     ms.push_back(sw.seconds() * 1e3);
     phases.push_back(st->world.last_step_stats());
     if (f >= 2 && budget.seconds() > a.max_seconds) break;  // at least 3 frames

@@ -39,7 +39,7 @@ bool is_gpu(Backend b) { return b != Backend::naive && b != Backend::grid; }
 
 bool backend_available(Backend b) {
   if (!is_gpu(b)) return true;
-  return make_gpu_solver(b) != nullptr;
+  return make_gpu_solver(b).ok();
 }
 
 std::span<const Backend> available_backends() {

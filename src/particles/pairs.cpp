@@ -1,10 +1,8 @@
 // pairs.cpp — the overlap pair query, naive and grid, in double precision.
 //
-// Both backends evaluate the same predicate, dx² + dy² < (r_i + r_j)², on the same doubles,
-// so they return the same set; only the candidates differ. The grid's cells are a hair
-// larger than the largest diameter so that rounding in the cell computation can never
-// put two overlapping circles two cells apart. Cells are capped at a few per circle (a far
-// outlier makes cells coarser, never the grid larger), so memory is O(N).
+// Every backend (these two and the GPU ones in gpu/pairs.cu) evaluates the same predicate,
+// dx² + dy² < (r_i + r_j)², on the same doubles, so they return the same set; only the
+// candidates differ. The grid layout is in pair_grid.hpp.
 #include "spatia/particles/pairs.hpp"
 
 #include <fmt/format.h>
@@ -13,15 +11,15 @@
 #include <cmath>
 #include <limits>
 
+#include "gpu.hpp"
+#include "pair_grid.hpp"
+
 namespace spatia::particles {
 
 namespace {
 
 inline bool overlaps(const Circles& c, std::size_t i, std::size_t j) {
-  const double dx = c.x[i] - c.x[j];
-  const double dy = c.y[i] - c.y[j];
-  const double rr = c.r[i] + c.r[j];
-  return dx * dx + dy * dy < rr * rr;
+  return circles_overlap(c.x[i], c.y[i], c.r[i], c.x[j], c.y[j], c.r[j]);
 }
 
 inline Pair make_pair(std::size_t a, std::size_t b) {
@@ -59,38 +57,13 @@ std::vector<Pair> pairs_naive(const Circles& c, ThreadPool& pool) {
 
 std::vector<Pair> pairs_grid(const Circles& c, ThreadPool& pool) {
   const std::size_t n = c.size();
-  double lox = c.x[0], hix = c.x[0], loy = c.y[0], hiy = c.y[0], rmax = 0.0;
-  for (std::size_t i = 0; i < n; ++i) {
-    lox = std::min(lox, c.x[i]);
-    hix = std::max(hix, c.x[i]);
-    loy = std::min(loy, c.y[i]);
-    hiy = std::max(hiy, c.y[i]);
-    rmax = std::max(rmax, c.r[i]);
-  }
-  const double w = hix - lox;
-  const double h = hiy - loy;
-  double cell = 2.0 * rmax * (1.0 + 1e-6);
-  const double max_cells = std::max(1024.0, 2.0 * static_cast<double>(n));
-  auto dims = [&](double cs, double extent) { return std::floor(extent / cs) + 1.0; };
-  if (!std::isfinite(w) || !std::isfinite(h)) cell = std::numeric_limits<double>::infinity();
-  while (std::isfinite(cell) && dims(cell, w) * dims(cell, h) > max_cells) {
-    cell *= std::sqrt(dims(cell, w) * dims(cell, h) / max_cells) * 1.01;
-  }
-  // An extent beyond double range (coordinates near ±1e308) falls back to one cell.
-  const bool one_cell = !std::isfinite(cell);
-  const int cols = one_cell ? 1 : static_cast<int>(dims(cell, w));
-  const int rows = one_cell ? 1 : static_cast<int>(dims(cell, h));
-  const double inv = one_cell ? 0.0 : 1.0 / cell;
-  auto coord = [&](double v, double lo, int count) {
-    if (one_cell) return 0;
-    const double f = std::floor((v - lo) * inv);
-    if (!(f >= 0.0)) return 0;
-    return static_cast<int>(std::clamp(f, 0.0, static_cast<double>(count - 1)));
-  };
+  const PairGrid g = PairGrid::make(c);
+  const int cols = g.cols;
+  const int rows = g.rows;
   const std::size_t cells = static_cast<std::size_t>(cols) * static_cast<std::size_t>(rows);
   std::vector<std::uint32_t> key(n), start(cells + 1, 0), order(n);
   for (std::size_t i = 0; i < n; ++i) {
-    key[i] = static_cast<std::uint32_t>(coord(c.y[i], loy, rows) * cols + coord(c.x[i], lox, cols));
+    key[i] = g.key(c.x[i], c.y[i]);
     ++start[key[i] + 1];
   }
   for (std::size_t k = 0; k < cells; ++k) start[k + 1] += start[k];
@@ -163,9 +136,13 @@ Result<std::vector<Pair>> find_pairs(const Circles& c, Backend backend, ThreadPo
       return pairs_naive(c, pool);
     case Backend::grid:
       return pairs_grid(c, pool);
+    case Backend::naive_gpu:
+    case Backend::grid_gpu:
+      return gpu::find_pairs(c, backend);
     default:
       return Error{ErrorCode::unsupported,
-                   fmt::format("backend '{}' has no pair query in this build",
+                   fmt::format("backend '{}' has no pair query (use naive, grid, naive-gpu or "
+                               "grid-gpu)",
                                backend_name(backend))};
   }
 }

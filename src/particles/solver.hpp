@@ -61,17 +61,45 @@ class Solver {
  public:
   virtual ~Solver() = default;
   virtual Backend backend() const = 0;
-  /// Resolves the collisions of one substep (def.iterations passes) on p.x / p.y.
+  /// CPU backends: resolves the collisions of one substep (def.iterations passes) on
+  /// p.x / p.y. World does the integration and the boundary around it.
   virtual void collide(ParticleArrays& p, const WorldDef& def, const GridSpec& grid,
-                       ThreadPool& pool, StepStats& stats) = 0;
-  /// Heap bytes of the solver's own buffers.
+                       ThreadPool& pool, StepStats& stats) {
+    (void)p, (void)def, (void)grid, (void)pool, (void)stats;
+  }
+  /// Heap bytes of the solver's own host buffers.
   virtual std::size_t heap_bytes() const = 0;
+
+  // ---- backends that keep the particle state themselves (the GPU ones) ---------------
+  // World hands them particles with upload(), runs whole substeps with run_substeps(), and
+  // asks for the state back with download() only when someone reads it.
+  virtual bool owns_state() const { return false; }
+  /// Copies particles [first, p.size()) to the solver. first == 0 replaces its state;
+  /// first == the number it holds appends.
+  virtual Status upload(const ParticleArrays& p, std::size_t first) {
+    (void)p, (void)first;
+    return {};
+  }
+  /// Runs `count` substeps (integrate, collide, boundary) on the solver's state; with
+  /// `profile`, times its kernel groups into stats.kernels.
+  virtual Status run_substeps(const WorldDef& def, const GridSpec& grid, int count,
+                              bool profile, StepStats& stats) {
+    (void)def, (void)grid, (void)count, (void)profile, (void)stats;
+    return {};
+  }
+  /// Writes the solver's state into p.x/y/px/py (original indices < the number it holds).
+  virtual Status download(ParticleArrays& p) {
+    (void)p;
+    return {};
+  }
+  /// Device memory held, in bytes.
+  virtual std::size_t device_bytes() const { return 0; }
 };
 
 /// `reference`: the plain scalar loop instead of the vectorised block test (for tests).
 std::unique_ptr<Solver> make_naive_solver(bool reference = false);
 std::unique_ptr<Solver> make_grid_solver();
-/// CUDA backends; nullptr when CUDA is not built.
-std::unique_ptr<Solver> make_gpu_solver(Backend backend);
+/// CUDA backends. Fails when spatia was built without CUDA or no CUDA device is present.
+Result<std::unique_ptr<Solver>> make_gpu_solver(Backend backend);
 
 }  // namespace spatia::particles

@@ -7,6 +7,7 @@
 
 #include "solver.hpp"
 #include "spatia/core/timer.hpp"
+#include "step_math.hpp"
 
 namespace spatia::particles {
 
@@ -21,7 +22,7 @@ namespace {
 
 bool finite(float v) { return std::isfinite(v); }
 
-std::unique_ptr<Solver> make_solver(Backend b, bool reference) {
+Result<std::unique_ptr<Solver>> make_solver(Backend b, bool reference) {
   switch (b) {
     case Backend::naive:
       return make_naive_solver(reference);
@@ -97,6 +98,12 @@ Status validate(const WorldDef& d) {
   if (d.iterations < 1 || d.iterations > 100) {
     return bad(fmt::format("iterations: {} must be in 1..100", d.iterations));
   }
+  if (d.gpu_block_size < 1 || d.gpu_block_size > 1024) {
+    return bad(fmt::format("gpu_block_size: {} must be in 1..1024", d.gpu_block_size));
+  }
+  if (d.slot_capacity < 1 || d.slot_capacity > 1024) {
+    return bad(fmt::format("slot_capacity: {} must be in 1..1024", d.slot_capacity));
+  }
   return check_grid(d, d.grid_cols, d.grid_rows, 0.0f);
 }
 
@@ -127,15 +134,35 @@ Result<World> World::create(const WorldDef& def) {
 
 Status World::set_backend(Backend backend) {
   auto solver = make_solver(backend, def_.reference_kernels);
-  if (!solver) {
-    return Error{ErrorCode::unsupported,
-                 fmt::format("backend '{}' is not available in this build (built without CUDA)",
-                             backend_name(backend))};
-  }
-  solver_ = std::move(solver);
+  if (!solver) return solver.error();
+  if (Status s = sync(); !s) return s;  // the old backend's state, if it kept it
+  solver_ = std::move(*solver);
   def_.backend = backend;
+  on_device_ = 0;
+  host_stale_ = false;
   return {};
 }
+
+const ParticleArrays& World::particles() const {
+  // A failed copy leaves the last state that reached the host; step() reports the error.
+  (void)sync();
+  return p_;
+}
+
+ParticleArrays& World::particles_mut() {
+  (void)sync();
+  on_device_ = 0;  // the caller may change anything: send it all again
+  return p_;
+}
+
+Status World::sync() const {
+  if (!host_stale_) return {};
+  if (Status s = solver_->download(p_); !s) return s;
+  host_stale_ = false;
+  return {};
+}
+
+std::size_t World::device_bytes() const { return solver_ ? solver_->device_bytes() : 0; }
 
 Status World::set_grid(int cols, int rows) {
   if (Status s = check_grid(def_, cols, rows, max_radius_); !s) return s;
@@ -157,6 +184,8 @@ Status World::set_params(const WorldDef& def) {
   // changes, rescale it so that every particle keeps its velocity.
   const float ratio = (next.dt / static_cast<float>(next.substeps)) / h();
   if (ratio != 1.0f) {
+    if (Status s = sync(); !s) return s;
+    on_device_ = 0;
     for (std::size_t i = 0; i < p_.size(); ++i) {
       p_.px[i] = p_.x[i] - (p_.x[i] - p_.px[i]) * ratio;
       p_.py[i] = p_.y[i] - (p_.y[i] - p_.py[i]) * ratio;
@@ -220,6 +249,9 @@ Status World::check_radius(float radius) const {
 void World::clear() {
   p_ = ParticleArrays{};
   max_radius_ = 0.0f;
+  host_stale_ = false;
+  on_device_ = 0;
+  if (solver_->owns_state()) (void)solver_->upload(p_, 0);  // drops its state; cannot fail
 }
 
 void World::reserve(std::size_t n) {
@@ -235,14 +267,31 @@ double World::bytes_per_particle() const {
   return static_cast<double>(bytes) / static_cast<double>(p_.size());
 }
 
-void World::step(ThreadPool& pool) {
+Status World::step(ThreadPool& pool) {
   stats_ = StepStats{};
+  if (solver_->owns_state()) return run_on_device(def_.substeps);
   for (int s = 0; s < def_.substeps; ++s) substep_impl(pool);
+  return {};
 }
 
-void World::substep(ThreadPool& pool) {
+Status World::substep(ThreadPool& pool) {
   stats_ = StepStats{};
+  if (solver_->owns_state()) return run_on_device(1);
   substep_impl(pool);
+  return {};
+}
+
+Status World::run_on_device(int substeps) {
+  if (on_device_ != p_.size()) {
+    if (Status s = solver_->upload(p_, on_device_); !s) return s;
+    on_device_ = p_.size();
+  }
+  int cols, rows;
+  resolve_grid(def_, max_radius_, cols, rows);
+  const GridSpec grid = GridSpec::make(def_.bounds, cols, rows);
+  Status s = solver_->run_substeps(def_, grid, substeps, profiling_, stats_);
+  host_stale_ = true;
+  return s;
 }
 
 void World::substep_impl(ThreadPool& pool) {
@@ -259,13 +308,7 @@ void World::substep_impl(ThreadPool& pool) {
 }
 
 void World::integrate(ThreadPool& pool) {
-  const float hh = h();
-  const float keep = 1.0f / (1.0f + def_.damping * hh);
-  const float vmax = def_.max_speed * hh;  // per-substep displacement limit
-  const float vmax2 = vmax * vmax;
-  const float gx = def_.gravity.x;
-  const float gy = def_.gravity.y;
-  const float h2 = hh * hh;
+  const SubstepParams sp = make_substep_params(def_);
   pool.parallel_for(p_.size(), 8192, [&](std::size_t b, std::size_t e, std::size_t) {
     float* x = p_.x.data();
     float* y = p_.y.data();
@@ -273,65 +316,19 @@ void World::integrate(ThreadPool& pool) {
     float* py = p_.py.data();
     const float* ax = p_.ax.data();
     const float* ay = p_.ay.data();
-    for (std::size_t i = b; i < e; ++i) {
-      float vx = (x[i] - px[i]) * keep;
-      float vy = (y[i] - py[i]) * keep;
-      const float v2 = vx * vx + vy * vy;
-      // Branch-free clamp (vectorises): scale = min(1, vmax / |v|).
-      const float s = v2 > vmax2 ? vmax / std::sqrt(v2) : 1.0f;
-      vx *= s;
-      vy *= s;
-      px[i] = x[i];
-      py[i] = y[i];
-      x[i] += vx + (gx + ax[i]) * h2;
-      y[i] += vy + (gy + ay[i]) * h2;
-    }
+    for (std::size_t i = b; i < e; ++i) integrate_one(sp, x[i], y[i], px[i], py[i], ax[i], ay[i]);
   });
 }
 
 void World::apply_boundary(ThreadPool& pool) {
-  const Box2 b = def_.bounds;
-  const bool circle = def_.container == Container::circle;
-  const float cx = 0.5f * (b.lo.x + b.hi.x);
-  const float cy = 0.5f * (b.lo.y + b.hi.y);
-  const float big_r = 0.5f * std::min(b.width(), b.height());
-  const float vmax = def_.max_speed * h();
-  const float vmax2 = vmax * vmax;
-  pool.parallel_for(p_.size(), 8192, [&](std::size_t s, std::size_t e, std::size_t) {
+  const SubstepParams sp = make_substep_params(def_);
+  pool.parallel_for(p_.size(), 8192, [&](std::size_t b, std::size_t e, std::size_t) {
     float* x = p_.x.data();
     float* y = p_.y.data();
     float* px = p_.px.data();
     float* py = p_.py.data();
-    const float* rad = p_.r.data();
-    for (std::size_t i = s; i < e; ++i) {
-      const float r = rad[i];
-      float nx = x[i];
-      float ny = y[i];
-      if (circle) {
-        const float dx = nx - cx;
-        const float dy = ny - cy;
-        const float lim = big_r - r;
-        const float d2 = dx * dx + dy * dy;
-        if (d2 > lim * lim) {
-          const float k = lim / std::sqrt(d2);
-          nx = cx + dx * k;
-          ny = cy + dy * k;
-        }
-      } else {
-        nx = std::clamp(nx, b.lo.x + r, b.hi.x - r);
-        ny = std::clamp(ny, b.lo.y + r, b.hi.y - r);
-      }
-      x[i] = nx;
-      y[i] = ny;
-      // The speed limit holds at the end of every substep, collision pushes included:
-      // a deep overlap is still removed, but cannot turn into a velocity above max_speed.
-      const float vx = nx - px[i];
-      const float vy = ny - py[i];
-      const float v2 = vx * vx + vy * vy;
-      const float k = v2 > vmax2 ? vmax / std::sqrt(v2) : 1.0f;
-      px[i] = nx - vx * k;
-      py[i] = ny - vy * k;
-    }
+    const float* r = p_.r.data();
+    for (std::size_t i = b; i < e; ++i) boundary_one(sp, x[i], y[i], px[i], py[i], r[i]);
   });
 }
 

@@ -128,8 +128,8 @@ TEST(World, grid_jacobi_matches_naive_on_random_inputs) {
     fill_random(grid, 3000, 0.01f, seed);
     ThreadPool pool(2);
     for (int s = 0; s < 3; ++s) {
-      naive.substep(pool);
-      grid.substep(pool);
+      ASSERT_TRUE(naive.substep(pool).ok());
+      ASSERT_TRUE(grid.substep(pool).ok());
     }
     // Same pushes summed in a different order: rounding only (a few ulps of |x| <= 1).
     EXPECT_LT(max_abs_diff(naive, grid), kFewUlps) << "seed " << seed;
@@ -152,8 +152,8 @@ TEST(World, grid_jacobi_matches_naive_with_variable_radii_and_duplicates) {
     }
   }
   ThreadPool pool(1);
-  naive.substep(pool);
-  grid.substep(pool);
+  ASSERT_TRUE(naive.substep(pool).ok());
+  ASSERT_TRUE(grid.substep(pool).ok());
   EXPECT_LT(max_abs_diff(naive, grid), kFewUlps);
 }
 
@@ -183,8 +183,8 @@ TEST(World, gauss_seidel_resolves_every_isolated_pair_once) {
     }
   }
   ThreadPool pool(2);
-  gs.substep(pool);
-  jac.substep(pool);
+  ASSERT_TRUE(gs.substep(pool).ok());
+  ASSERT_TRUE(jac.substep(pool).ok());
   EXPECT_LT(max_abs_diff(gs, jac), 1e-7);
   for (auto [i, j] : pairs) {
     const auto& p = gs.particles();
@@ -198,7 +198,7 @@ TEST(World, coincident_particles_separate_without_nan) {
     World w = make(collide_only(b));
     for (int i = 0; i < 4; ++i) ASSERT_TRUE(w.add({0.1f, 0.2f}, 0.01f).ok());
     ThreadPool pool(1);
-    for (int s = 0; s < 50; ++s) w.substep(pool);
+    for (int s = 0; s < 50; ++s) ASSERT_TRUE(w.substep(pool).ok());
     const StateStats st = state_stats(w);
     EXPECT_EQ(st.non_finite, 0u);
     const OverlapStats ov = overlap_stats(w, pool);
@@ -347,7 +347,7 @@ TEST(World, speed_limit_holds_for_a_fast_particle) {
   World w = make();
   ASSERT_TRUE(w.add({0.0f, 0.0f}, 0.003f, {100.0f, 50.0f}).ok());
   ThreadPool pool(1);
-  w.substep(pool);
+  ASSERT_TRUE(w.substep(pool).ok());
   EXPECT_LE(state_stats(w).max_speed, w.def().max_speed * (1.0 + 1e-4));
 }
 
@@ -357,7 +357,7 @@ TEST(World, particles_outside_the_world_are_refused_and_wall_overlaps_fixed) {
   EXPECT_TRUE(contains(w.add({-1.5f, 0.5f}, 0.003f), "outside the world"));
   ASSERT_TRUE(w.add({-1.0f, 1.0f}, 0.003f).ok());  // on the corner: inside, overlapping walls
   ThreadPool pool(1);
-  w.step(pool);
+  ASSERT_TRUE(w.step(pool).ok());
   expect_sane(w, 1, "corner");
   WorldDef c = default_world_def();
   c.container = Container::circle;
@@ -405,7 +405,7 @@ TEST(World, memory_stays_under_64_bytes_a_particle) {
   auto st = scenes::make_particle_scene(sd, default_world_def());
   ASSERT_TRUE(st.ok());
   ThreadPool pool(2);
-  st->world.step(pool);
+  ASSERT_TRUE(st->world.step(pool).ok());
   EXPECT_LE(st->world.bytes_per_particle(), 64.0);
 }
 

@@ -61,6 +61,11 @@ struct WorldDef {
   /// every pair instead of the 16-wide block test; identical results). For tests and for
   /// checking a machine.
   bool reference_kernels = false;
+  /// CUDA backends: threads per block of the per-particle kernels (1..1024). Default 256.
+  int gpu_block_size = 256;
+  /// grid-gpu-slots: particle slots per cell (the study's 25). A particle that finds its
+  /// cell full skips collision for that substep and is counted (StepStats::grid_overflow).
+  int slot_capacity = 25;
 };
 
 /// The study's world: [-1,1]², gravity (0,-0.5), dt 1/60, 8 substeps, grid 300×300.
@@ -83,11 +88,26 @@ struct ParticleArrays {
 };
 
 /// Counters of the last step, for the viewer and the benchmarks.
+/// Time and device memory traffic of one GPU kernel group over the last step (only when
+/// World::set_profiling(true); GPU backends only).
+struct KernelStat {
+  const char* name = "";
+  double seconds = 0.0;
+  double bytes = 0.0;  // the fewest bytes it must move: inputs read once, outputs written once
+};
+
+/// Counters of the last step, for the viewer and the benchmarks.
 struct StepStats {
   double integrate_s = 0.0;
   double broad_phase_s = 0.0;
   double resolve_s = 0.0;
   double boundary_s = 0.0;
+  /// grid-gpu-slots: the most particles that found their cell full in one substep of the
+  /// step (they skipped that substep's collisions; none is ever removed). 0 elsewhere.
+  std::size_t grid_overflow = 0;
+  static constexpr int kMaxKernels = 8;
+  KernelStat kernels[kMaxKernels]{};
+  int kernel_count = 0;
 };
 
 class Solver;  // internal: one per backend
@@ -112,9 +132,10 @@ class World {
   Status check_radius(float radius) const;
 
   /// Advances one frame (def().substeps substeps) using `pool` for the parallel passes.
-  void step(ThreadPool& pool);
+  /// Fails only on a device error of a GPU backend (out of device memory, say).
+  Status step(ThreadPool& pool);
   /// Advances one substep.
-  void substep(ThreadPool& pool);
+  Status substep(ThreadPool& pool);
 
   /// Switches the collision backend; the particles are kept. Fails if it is not built.
   Status set_backend(Backend backend);
@@ -127,9 +148,18 @@ class World {
   Status set_params(const WorldDef& def);
 
   const WorldDef& def() const { return def_; }
-  const ParticleArrays& particles() const { return p_; }
-  /// Mutable access for user forces (ax/ay) and tools; sizes must not be changed.
-  ParticleArrays& particles_mut() { return p_; }
+  /// The particle state. With a GPU backend this copies it back from the device first
+  /// when it has changed there (see sync()).
+  const ParticleArrays& particles() const;
+  /// Mutable access for user forces (ax/ay) and tools; sizes must not be changed. With a
+  /// GPU backend the whole state is sent to the device again before the next step.
+  ParticleArrays& particles_mut();
+  /// Copies a GPU backend's state back to particles() now; a no-op for CPU backends.
+  Status sync() const;
+  /// GPU backends: time each kernel group of a step (StepStats::kernels). Costs a
+  /// synchronisation per kernel; off by default.
+  void set_profiling(bool on) { profiling_ = on; }
+  bool profiling() const { return profiling_; }
   std::size_t size() const { return p_.size(); }
   float max_radius() const { return max_radius_; }
   /// The grid actually used (resolving automatic sizes).
@@ -140,6 +170,8 @@ class World {
   const StepStats& last_step_stats() const { return stats_; }
   /// Heap bytes held for particles by the world and its solver, divided by size().
   double bytes_per_particle() const;
+  /// Device memory held by a GPU backend, in bytes (0 for CPU backends).
+  std::size_t device_bytes() const;
   /// Removes every particle.
   void clear();
   /// Reserves room for n particles.
@@ -151,14 +183,21 @@ class World {
  private:
   World();
   void substep_impl(ThreadPool& pool);
+  Status run_on_device(int substeps);
   void integrate(ThreadPool& pool);
   void apply_boundary(ThreadPool& pool);
 
   WorldDef def_;
-  ParticleArrays p_;
+  // mutable: particles() const may refresh it from a GPU backend's device state.
+  mutable ParticleArrays p_;
   float max_radius_ = 0.0f;
   std::unique_ptr<Solver> solver_;
   StepStats stats_;
+  // GPU backends: particles [0, on_device_) are on the device, and when host_stale_ the
+  // device holds a newer state of them than p_ (later ones are only in p_, just added).
+  std::size_t on_device_ = 0;
+  mutable bool host_stale_ = false;
+  bool profiling_ = false;
 };
 
 }  // namespace spatia::particles

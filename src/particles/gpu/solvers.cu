@@ -1,0 +1,799 @@
+// solvers.cu — the CUDA collision backends. Each keeps the particle state on the device
+// across substeps and frames; World copies particles in (upload) and out (download) only
+// when they change on the host or someone reads them. No allocation in the frame loop:
+// buffers grow on upload, by doubling.
+//
+//   naive-gpu       every pair. One thread per particle, the others streamed through
+//                   shared memory in tiles; Jacobi, candidates in index order, so it gives
+//                   the CPU naive backend's result bit for bit (both compile without FMA
+//                   contraction, and sqrt and division are IEEE-rounded on both).
+//   grid-gpu-slots  the study's method, kept for comparison: each substep the cells' fixed
+//                   slots (25 by default) are filled with atomicCAS, and one thread per cell
+//                   resolves its particles against the 3×3 neighbourhood. A particle that
+//                   finds its cell full skips that substep's collisions and is counted,
+//                   never dropped. Slot order depends on the atomics, so the last bits vary
+//                   from run to run.
+//   grid-gpu        the real one. The state lives sorted by cell: each substep integrates
+//                   and computes cell keys (one kernel), radix-sorts (key, index) with CUB,
+//                   gathers the state into the new order and marks each cell's range (one
+//                   kernel), then runs the Jacobi passes one thread per particle over the 3×3
+//                   neighbourhood, whose rows are contiguous in memory. The boundary is fused
+//                   into the last pass. No cell capacity; deterministic (a stable sort of a
+//                   unique input, fixed summation order). It is the twin of the CPU grid's
+//                   Jacobi mode.
+#include <cub/device/device_radix_sort.cuh>
+
+#include <algorithm>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "../contact.hpp"
+#include "../gpu.hpp"
+#include "../solver.hpp"
+#include "../step_math.hpp"
+#include "cuda_util.cuh"
+#include "spatia/core/timer.hpp"
+
+namespace spatia::particles {
+namespace gpu {
+
+DeviceInfo device_info() {
+  static const DeviceInfo info = [] {
+    DeviceInfo d;
+    d.built = true;
+    int count = 0;
+    const cudaError_t e = cudaGetDeviceCount(&count);
+    if (e != cudaSuccess || count == 0) {
+      (void)cudaGetLastError();
+      d.text = e != cudaSuccess ? cat("no CUDA device (", cudaGetErrorString(e), ")")
+                                : std::string("no CUDA device");
+      return d;
+    }
+    cudaDeviceProp prop{};
+    if (cudaGetDeviceProperties(&prop, 0) != cudaSuccess) {
+      (void)cudaGetLastError();
+      d.text = "no CUDA device (cudaGetDeviceProperties failed)";
+      return d;
+    }
+    d.present = true;
+    d.text = cat(prop.name, " (sm_", prop.major, prop.minor, ", ", prop.multiProcessorCount,
+                 " SMs, ", static_cast<long long>(prop.totalGlobalMem >> 20), " MiB)");
+    return d;
+  }();
+  return info;
+}
+
+namespace {
+
+constexpr std::uint32_t kEmptySlot = 0xffffffffu;
+
+// The grid as the kernels see it (GridSpec's row-major counterpart).
+struct DevGrid {
+  float lox, loy, inv_w, inv_h;
+  int cols, rows;
+};
+
+DevGrid dev_grid(const GridSpec& g) {
+  return DevGrid{g.bounds.lo.x, g.bounds.lo.y, g.inv_w, g.inv_h, g.cols, g.rows};
+}
+
+// As GridSpec::col_of / row_of: the same float arithmetic, so a particle lands in the same
+// cell as on the CPU.
+__device__ inline int clamp_cell(float f, int n) {
+  if (!(f >= 0.0f)) return 0;
+  if (f >= static_cast<float>(n)) return n - 1;
+  const int c = static_cast<int>(f);
+  return c < n ? c : n - 1;
+}
+__device__ inline int col_of(const DevGrid& g, float x) { return clamp_cell((x - g.lox) * g.inv_w, g.cols); }
+__device__ inline int row_of(const DevGrid& g, float y) { return clamp_cell((y - g.loy) * g.inv_h, g.rows); }
+
+// ---- kernels shared by the backends that keep particles in index order -----------------
+
+__global__ void k_integrate(SubstepParams sp, std::uint32_t n, float* __restrict__ x,
+                            float* __restrict__ y, float* __restrict__ px, float* __restrict__ py,
+                            const float* __restrict__ ax, const float* __restrict__ ay) {
+  const std::uint32_t i = blockIdx.x * blockDim.x + threadIdx.x;
+  if (i >= n) return;
+  float xi = x[i], yi = y[i], pxi = px[i], pyi = py[i];
+  integrate_one(sp, xi, yi, pxi, pyi, ax ? ax[i] : 0.0f, ay ? ay[i] : 0.0f);
+  x[i] = xi;
+  y[i] = yi;
+  px[i] = pxi;
+  py[i] = pyi;
+}
+
+__global__ void k_boundary(SubstepParams sp, std::uint32_t n, float* __restrict__ x,
+                           float* __restrict__ y, float* __restrict__ px, float* __restrict__ py,
+                           const float* __restrict__ r) {
+  const std::uint32_t i = blockIdx.x * blockDim.x + threadIdx.x;
+  if (i >= n) return;
+  float xi = x[i], yi = y[i], pxi = px[i], pyi = py[i];
+  boundary_one(sp, xi, yi, pxi, pyi, r[i]);
+  x[i] = xi;
+  y[i] = yi;
+  px[i] = pxi;
+  py[i] = pyi;
+}
+
+// ---- naive-gpu ------------------------------------------------------------------------
+// One Jacobi pass: thread i sums its pushes from every j (ascending, as the CPU does) at
+// positions (x, y), and writes (ox, oy). Tiles of blockDim.x particles go through shared
+// memory. With `last`, the boundary is applied too (px, py updated).
+__global__ void k_naive_pass(SubstepParams sp, std::uint32_t n, const float* __restrict__ x,
+                             const float* __restrict__ y, const float* __restrict__ r,
+                             float* __restrict__ ox, float* __restrict__ oy,
+                             float* __restrict__ px, float* __restrict__ py, bool last) {
+  extern __shared__ float tile[];
+  float* tx = tile;
+  float* ty = tile + blockDim.x;
+  float* tr = tile + 2 * blockDim.x;
+  const std::uint32_t i = blockIdx.x * blockDim.x + threadIdx.x;
+  const bool active = i < n;
+  const float xi = active ? x[i] : 0.0f;
+  const float yi = active ? y[i] : 0.0f;
+  const float ri = active ? r[i] : 0.0f;
+  float cx = 0.0f, cy = 0.0f;
+  for (std::uint32_t base = 0; base < n; base += blockDim.x) {
+    const std::uint32_t j = base + threadIdx.x;
+    if (j < n) {
+      tx[threadIdx.x] = x[j];
+      ty[threadIdx.x] = y[j];
+      tr[threadIdx.x] = r[j];
+    }
+    __syncthreads();
+    const std::uint32_t m = min(static_cast<std::uint32_t>(blockDim.x), n - base);
+    if (active) {
+      for (std::uint32_t t = 0; t < m; ++t) {
+        const std::uint32_t jj = base + t;
+        if (jj == i) continue;
+        float pxa, pya;
+        contact_push_a(xi, yi, ri, tx[t], ty[t], tr[t], sp.response, i < jj, pxa, pya);
+        cx += pxa;
+        cy += pya;
+      }
+    }
+    __syncthreads();
+  }
+  if (!active) return;
+  float nx = xi + cx, ny = yi + cy;
+  if (last) {
+    float pxi = px[i], pyi = py[i];
+    boundary_one(sp, nx, ny, pxi, pyi, ri);
+    px[i] = pxi;
+    py[i] = pyi;
+  }
+  ox[i] = nx;
+  oy[i] = ny;
+}
+
+// ---- grid-gpu-slots --------------------------------------------------------------------
+__global__ void k_slots_insert(DevGrid g, std::uint32_t n, int cap, const float* __restrict__ x,
+                               const float* __restrict__ y, std::uint32_t* __restrict__ slots,
+                               unsigned int* __restrict__ overflow) {
+  const std::uint32_t i = blockIdx.x * blockDim.x + threadIdx.x;
+  if (i >= n) return;
+  const std::size_t cell = static_cast<std::size_t>(row_of(g, y[i])) * g.cols + col_of(g, x[i]);
+  std::uint32_t* s = slots + cell * cap;
+  for (int k = 0; k < cap; ++k) {
+    if (atomicCAS(s + k, kEmptySlot, i) == kEmptySlot) return;
+  }
+  atomicAdd(overflow, 1u);
+}
+
+// One thread per cell: each particle in its slots against the slots of the 3×3 cells, at
+// positions (x, y); writes (ox, oy) of its own particles only. Filled slots are a prefix
+// (an inserter tries slot k only after finding k-1 taken).
+__global__ void k_slots_pass(SubstepParams sp, DevGrid g, int cap, const std::uint32_t* __restrict__ slots,
+                             const float* __restrict__ x, const float* __restrict__ y,
+                             const float* __restrict__ r, float* __restrict__ ox,
+                             float* __restrict__ oy) {
+  const std::uint32_t cell = blockIdx.x * blockDim.x + threadIdx.x;
+  const std::uint32_t cells = static_cast<std::uint32_t>(g.cols) * static_cast<std::uint32_t>(g.rows);
+  if (cell >= cells) return;
+  const int cx = static_cast<int>(cell % static_cast<std::uint32_t>(g.cols));
+  const int cy = static_cast<int>(cell / static_cast<std::uint32_t>(g.cols));
+  const std::uint32_t* own = slots + static_cast<std::size_t>(cell) * cap;
+  for (int a = 0; a < cap; ++a) {
+    const std::uint32_t i = own[a];
+    if (i == kEmptySlot) break;
+    const float xi = x[i], yi = y[i], ri = r[i];
+    float sx = 0.0f, sy = 0.0f;
+    for (int yy = max(cy - 1, 0); yy <= min(cy + 1, g.rows - 1); ++yy) {
+      for (int xx = max(cx - 1, 0); xx <= min(cx + 1, g.cols - 1); ++xx) {
+        const std::uint32_t* other = slots + (static_cast<std::size_t>(yy) * g.cols + xx) * cap;
+        for (int b = 0; b < cap; ++b) {
+          const std::uint32_t j = other[b];
+          if (j == kEmptySlot) break;
+          if (j == i) continue;
+          float pxa, pya;
+          contact_push_a(xi, yi, ri, x[j], y[j], r[j], sp.response, i < j, pxa, pya);
+          sx += pxa;
+          sy += pya;
+        }
+      }
+    }
+    ox[i] = xi + sx;
+    oy[i] = yi + sy;
+  }
+}
+
+// ---- grid-gpu --------------------------------------------------------------------------
+// Integrates particle k of the sorted state and computes its cell key; idx = k.
+__global__ void k_integrate_key(SubstepParams sp, DevGrid g, std::uint32_t n, float* __restrict__ x,
+                                float* __restrict__ y, float* __restrict__ px,
+                                float* __restrict__ py, const float* __restrict__ ax,
+                                const float* __restrict__ ay, std::uint32_t* __restrict__ key,
+                                std::uint32_t* __restrict__ idx) {
+  const std::uint32_t k = blockIdx.x * blockDim.x + threadIdx.x;
+  if (k >= n) return;
+  float xk = x[k], yk = y[k], pxk = px[k], pyk = py[k];
+  integrate_one(sp, xk, yk, pxk, pyk, ax ? ax[k] : 0.0f, ay ? ay[k] : 0.0f);
+  x[k] = xk;
+  y[k] = yk;
+  px[k] = pxk;
+  py[k] = pyk;
+  key[k] = static_cast<std::uint32_t>(row_of(g, yk)) * static_cast<std::uint32_t>(g.cols) +
+           static_cast<std::uint32_t>(col_of(g, xk));
+  idx[k] = k;
+}
+
+struct StatePtrs {
+  float *x, *y, *px, *py, *ax, *ay, *r;
+  std::uint32_t* id;
+};
+
+// Gathers the state into sorted order (dst[k] = src[idx[k]]) and records each cell's range
+// [begin, end) in `range` (cleared to empty beforehand).
+__global__ void k_reorder(std::uint32_t n, const std::uint32_t* __restrict__ key,
+                          const std::uint32_t* __restrict__ idx, StatePtrs src, StatePtrs dst,
+                          uint2* __restrict__ range) {
+  const std::uint32_t k = blockIdx.x * blockDim.x + threadIdx.x;
+  if (k >= n) return;
+  const std::uint32_t s = idx[k];
+  dst.x[k] = src.x[s];
+  dst.y[k] = src.y[s];
+  dst.px[k] = src.px[s];
+  dst.py[k] = src.py[s];
+  dst.r[k] = src.r[s];
+  dst.id[k] = src.id[s];
+  if (src.ax) {
+    dst.ax[k] = src.ax[s];
+    dst.ay[k] = src.ay[s];
+  }
+  const std::uint32_t c = key[k];
+  if (k == 0 || key[k - 1] != c) range[c].x = k;
+  if (k + 1 == n || key[k + 1] != c) range[c].y = k + 1;
+}
+
+// One Jacobi pass over the sorted state: particle k against the 3×3 cells around the cell
+// it was sorted into, rows bottom-up, cells left to right (the CPU grid's Jacobi order).
+template <bool kLast>
+__global__ void __launch_bounds__(1024) k_grid_pass(SubstepParams sp, DevGrid g, std::uint32_t n,
+                            const std::uint32_t* __restrict__ key, const uint2* __restrict__ range,
+                            const std::uint32_t* __restrict__ id, const float* __restrict__ x,
+                            const float* __restrict__ y, const float* __restrict__ r,
+                            float* __restrict__ ox, float* __restrict__ oy,
+                            float* __restrict__ px, float* __restrict__ py) {
+  const std::uint32_t k = blockIdx.x * blockDim.x + threadIdx.x;
+  if (k >= n) return;
+  const float xk = x[k], yk = y[k], rk = r[k];
+  const std::uint32_t ik = id[k];
+  const std::uint32_t c = key[k];
+  const int cx = static_cast<int>(c % static_cast<std::uint32_t>(g.cols));
+  const int cy = static_cast<int>(c / static_cast<std::uint32_t>(g.cols));
+  const int x0 = max(cx - 1, 0), x1 = min(cx + 1, g.cols - 1);
+  float sx = 0.0f, sy = 0.0f;
+  for (int yy = max(cy - 1, 0); yy <= min(cy + 1, g.rows - 1); ++yy) {
+    const std::uint32_t row = static_cast<std::uint32_t>(yy) * static_cast<std::uint32_t>(g.cols);
+    for (int xx = x0; xx <= x1; ++xx) {
+      const uint2 rg = range[row + static_cast<std::uint32_t>(xx)];
+      for (std::uint32_t j = rg.x; j < rg.y; ++j) {
+        if (j == k) continue;
+        float pxa, pya;
+        contact_push_a(xk, yk, rk, x[j], y[j], r[j], sp.response, ik < id[j], pxa, pya);
+        sx += pxa;
+        sy += pya;
+      }
+    }
+  }
+  float nx = xk + sx, ny = yk + sy;
+  if (kLast) {
+    float pxk = px[k], pyk = py[k];
+    boundary_one(sp, nx, ny, pxk, pyk, rk);
+    px[k] = pxk;
+    py[k] = pyk;
+  }
+  ox[k] = nx;
+  oy[k] = ny;
+}
+
+// dst[id[k]] = src[k]: the sorted state back in index order, for download.
+__global__ void k_unsort(std::uint32_t n, const std::uint32_t* __restrict__ id, StatePtrs src,
+                         StatePtrs dst) {
+  const std::uint32_t k = blockIdx.x * blockDim.x + threadIdx.x;
+  if (k >= n) return;
+  const std::uint32_t i = id[k];
+  dst.x[i] = src.x[k];
+  dst.y[i] = src.y[k];
+  dst.px[i] = src.px[k];
+  dst.py[i] = src.py[k];
+}
+
+__global__ void k_iota(std::uint32_t first, std::uint32_t n, std::uint32_t* __restrict__ id) {
+  const std::uint32_t k = first + blockIdx.x * blockDim.x + threadIdx.x;
+  if (k < n) id[k] = k;
+}
+
+// ---- host side -------------------------------------------------------------------------
+
+// Per-particle device arrays. ax/ay are kept only while some particle has a user force.
+struct DevState {
+  DeviceBuffer<float> x, y, px, py, ax, ay, r;
+  DeviceBuffer<std::uint32_t> id;
+  std::size_t bytes() const {
+    return x.bytes() + y.bytes() + px.bytes() + py.bytes() + ax.bytes() + ay.bytes() + r.bytes() +
+           id.bytes();
+  }
+  Status reserve(std::size_t cap, std::size_t keep, bool with_id) {
+    for (auto* b : {&x, &y, &px, &py, &ax, &ay, &r})
+      if (Status s = b->reserve(cap, keep); !s) return s;
+    if (with_id)
+      if (Status s = id.reserve(cap, keep); !s) return s;
+    return {};
+  }
+  StatePtrs ptrs(bool forces) {
+    return StatePtrs{x.data(), y.data(), px.data(), py.data(), forces ? ax.data() : nullptr,
+                     forces ? ay.data() : nullptr, r.data(), id.data()};
+  }
+};
+
+// Events around kernel groups, read after the step when profiling.
+class Profiler {
+ public:
+  ~Profiler() {
+    for (auto& e : events_) cudaEventDestroy(e);
+  }
+  // Starts group `g` (0..StepStats::kMaxKernels-1).
+  void begin(bool on, int g) {
+    if (!on) return;
+    mark(on);
+    group_.push_back(g);
+  }
+  void end(bool on) { mark(on); }
+  // Adds the time of each group since the first begin() to stats.
+  Status collect(StepStats& st, const char* const* names, const double* bytes_per_group_call) {
+    if (events_used_ == 0) return {};
+    SPATIA_CUDA_TRY(cudaEventSynchronize(events_[events_used_ - 1]));
+    std::vector<int> calls(StepStats::kMaxKernels, 0);
+    for (std::size_t k = 0; k < group_.size(); ++k) {
+      float ms = 0.0f;
+      SPATIA_CUDA_TRY(cudaEventElapsedTime(&ms, events_[2 * k], events_[2 * k + 1]));
+      KernelStat& ks = st.kernels[group_[k]];
+      ks.name = names[group_[k]];
+      ks.seconds += ms * 1e-3;
+      ks.bytes += bytes_per_group_call[group_[k]];
+      st.kernel_count = std::max(st.kernel_count, group_[k] + 1);
+    }
+    group_.clear();
+    events_used_ = 0;
+    return {};
+  }
+
+ private:
+  void mark(bool on) {
+    if (!on) return;
+    if (events_used_ == events_.size()) {
+      cudaEvent_t e;
+      if (cudaEventCreate(&e) != cudaSuccess) return;  // timing only; not worth failing the step
+      events_.push_back(e);
+    }
+    cudaEventRecord(events_[events_used_++]);
+  }
+  std::vector<cudaEvent_t> events_;
+  std::size_t events_used_ = 0;
+  std::vector<int> group_;
+};
+
+bool any_force(const ParticleArrays& p, std::size_t first) {
+  for (std::size_t i = first; i < p.size(); ++i)
+    if (p.ax[i] != 0.0f || p.ay[i] != 0.0f) return true;
+  return false;
+}
+
+// Common parts of the three backends: state in device memory, upload/download.
+class GpuSolverBase : public Solver {
+ public:
+  explicit GpuSolverBase(bool with_id) : with_id_(with_id) {}
+  bool owns_state() const override { return true; }
+  std::size_t heap_bytes() const override { return 0; }
+
+  Status upload(const ParticleArrays& p, std::size_t first) override {
+    const std::size_t n = p.size();
+    if (first > n_) first = n_;
+    if (first == 0) forces_ = false;
+    const bool need_forces = forces_ || any_force(p, first);
+    if (n > cap_) {
+      const std::size_t cap = std::max(n, cap_ * 2);
+      if (Status s = state_.reserve(cap, first, with_id_); !s) return s;
+      if (Status s = grow(cap, first); !s) return s;
+      cap_ = cap;
+    }
+    if (need_forces && !forces_ && first > 0) {  // forces appear: earlier particles have none
+      SPATIA_CUDA_TRY(cudaMemset(state_.ax.data(), 0, first * sizeof(float)));
+      SPATIA_CUDA_TRY(cudaMemset(state_.ay.data(), 0, first * sizeof(float)));
+    }
+    forces_ = need_forces;
+    const std::size_t m = n - first;
+    if (m > 0) {
+      struct Pair {
+        float* dst;
+        const std::vector<float>* src;
+      };
+      std::vector<Pair> arrays{{state_.x.data(), &p.x},  {state_.y.data(), &p.y},
+                               {state_.px.data(), &p.px}, {state_.py.data(), &p.py},
+                               {state_.r.data(), &p.r}};
+      if (forces_) {
+        arrays.push_back({state_.ax.data(), &p.ax});
+        arrays.push_back({state_.ay.data(), &p.ay});
+      }
+      for (const Pair& a : arrays) {
+        SPATIA_CUDA_TRY(cudaMemcpy(a.dst + first, a.src->data() + first, m * sizeof(float),
+                                   cudaMemcpyHostToDevice));
+      }
+      if (with_id_) {
+        k_iota<<<blocks_for(m, 256), 256>>>(static_cast<std::uint32_t>(first),
+                                            static_cast<std::uint32_t>(n), state_.id.data());
+        SPATIA_CUDA_LAUNCHED("k_iota");
+      }
+    }
+    n_ = n;
+    return {};
+  }
+
+  Status download(ParticleArrays& p) override {
+    if (n_ == 0) return {};
+    if (p.size() < n_) return Error{ErrorCode::internal, "GPU download: host arrays too small"};
+    DevState* from = &state_;
+    if (with_id_) {
+      // The state is in cell order: put it back in index order first (into spare buffers).
+      if (Status s = spare_for_download(); !s) return s;
+      k_unsort<<<blocks_for(n_, 256), 256>>>(static_cast<std::uint32_t>(n_), state_.id.data(),
+                                            state_.ptrs(false), spare()->ptrs(false));
+      SPATIA_CUDA_LAUNCHED("k_unsort");
+      from = spare();
+    }
+    const std::pair<std::vector<float>*, const float*> arrays[] = {
+        {&p.x, from->x.data()}, {&p.y, from->y.data()}, {&p.px, from->px.data()},
+        {&p.py, from->py.data()}};
+    for (const auto& a : arrays) {
+      SPATIA_CUDA_TRY(cudaMemcpy(a.first->data(), a.second, n_ * sizeof(float),
+                                 cudaMemcpyDeviceToHost));
+    }
+    return {};
+  }
+
+  std::size_t device_bytes() const override { return state_.bytes() + extra_bytes(); }
+
+ protected:
+  // Makes the backend's own buffers fit `cap` particles (keeping the first `keep`).
+  virtual Status grow(std::size_t cap, std::size_t keep) = 0;
+  virtual std::size_t extra_bytes() const = 0;
+  // grid-gpu: a second state of the same capacity.
+  virtual DevState* spare() { return nullptr; }
+  virtual Status spare_for_download() { return {}; }
+
+  DevState state_;
+  std::size_t n_ = 0;    // particles on the device
+  std::size_t cap_ = 0;  // their capacity
+  bool forces_ = false;  // ax/ay are in use
+  bool with_id_;
+  Profiler prof_;
+};
+
+unsigned grid_blocks(std::size_t n, int block) { return blocks_for(n, block); }
+
+// ---- naive-gpu ----
+class NaiveGpu final : public GpuSolverBase {
+ public:
+  NaiveGpu() : GpuSolverBase(false) {}
+  Backend backend() const override { return Backend::naive_gpu; }
+
+  Status run_substeps(const WorldDef& def, const GridSpec&, int count, bool profile,
+                      StepStats& st) override {
+    if (n_ == 0) return {};
+    Stopwatch sw;
+    const SubstepParams sp = make_substep_params(def);
+    const auto n = static_cast<std::uint32_t>(n_);
+    const int bs = def.gpu_block_size;
+    const unsigned nb = grid_blocks(n_, bs);
+    const std::size_t smem = 3 * sizeof(float) * static_cast<std::size_t>(bs);
+    for (int s = 0; s < count; ++s) {
+      prof_.begin(profile, 0);
+      k_integrate<<<nb, bs>>>(sp, n, state_.x.data(), state_.y.data(), state_.px.data(),
+                              state_.py.data(), forces_ ? state_.ax.data() : nullptr,
+                              forces_ ? state_.ay.data() : nullptr);
+      SPATIA_CUDA_LAUNCHED("k_integrate");
+      prof_.end(profile);
+      prof_.begin(profile, 1);
+      for (int it = 0; it < def.iterations; ++it) {
+        // Snapshot the positions, then pass from the snapshot into the state.
+        SPATIA_CUDA_TRY(cudaMemcpyAsync(jx_.data(), state_.x.data(), n_ * sizeof(float),
+                                        cudaMemcpyDeviceToDevice));
+        SPATIA_CUDA_TRY(cudaMemcpyAsync(jy_.data(), state_.y.data(), n_ * sizeof(float),
+                                        cudaMemcpyDeviceToDevice));
+        k_naive_pass<<<nb, bs, smem>>>(sp, n, jx_.data(), jy_.data(), state_.r.data(),
+                                       state_.x.data(), state_.y.data(), state_.px.data(),
+                                       state_.py.data(), it + 1 == def.iterations);
+        SPATIA_CUDA_LAUNCHED("k_naive_pass");
+      }
+      prof_.end(profile);
+    }
+    SPATIA_CUDA_TRY(cudaDeviceSynchronize());
+    st.resolve_s += sw.seconds();
+    const double nd = static_cast<double>(n_);
+    static const char* const names[] = {"integrate", "naive_pass"};
+    // integrate: x,y,px,py read+written (+ax,ay); a pass: copy + read 3, write 4 (last).
+    const double bytes[] = {nd * (32.0 + (forces_ ? 8.0 : 0.0)),
+                            nd * def.iterations * (16.0 + 12.0 + 8.0) + nd * 16.0};
+    return prof_.collect(st, names, bytes);
+  }
+
+ private:
+  Status grow(std::size_t cap, std::size_t) override {
+    if (Status s = jx_.reserve(cap); !s) return s;
+    return jy_.reserve(cap);
+  }
+  std::size_t extra_bytes() const override { return jx_.bytes() + jy_.bytes(); }
+  DeviceBuffer<float> jx_, jy_;
+};
+
+// ---- grid-gpu-slots ----
+class SlotsGpu final : public GpuSolverBase {
+ public:
+  SlotsGpu() : GpuSolverBase(false) {}
+  Backend backend() const override { return Backend::grid_gpu_slots; }
+
+  Status run_substeps(const WorldDef& def, const GridSpec& grid, int count, bool profile,
+                      StepStats& st) override {
+    if (n_ == 0) return {};
+    Stopwatch sw;
+    const SubstepParams sp = make_substep_params(def);
+    const DevGrid g = dev_grid(grid);
+    const auto n = static_cast<std::uint32_t>(n_);
+    const int cap = def.slot_capacity;
+    const std::size_t cells = grid.cells();
+    const std::size_t slot_count = cells * static_cast<std::size_t>(cap);
+    if (slot_count > slots_.capacity()) {
+      // The grid changed size: the one allocation outside upload, at a grid or capacity
+      // change only.
+      DeviceBuffer<std::uint32_t> fresh;
+      if (Status s = fresh.reserve(slot_count); !s) return s;
+      slots_.swap(fresh);
+    }
+    if (overflow_.capacity() < static_cast<std::size_t>(count)) {
+      if (Status s = overflow_.reserve(std::max<std::size_t>(static_cast<std::size_t>(count), 16)); !s) return s;
+    }
+    SPATIA_CUDA_TRY(cudaMemsetAsync(overflow_.data(), 0, static_cast<std::size_t>(count) * sizeof(unsigned)));
+    const int bs = def.gpu_block_size;
+    const unsigned nb = grid_blocks(n_, bs);
+    for (int s = 0; s < count; ++s) {
+      prof_.begin(profile, 0);
+      k_integrate<<<nb, bs>>>(sp, n, state_.x.data(), state_.y.data(), state_.px.data(),
+                              state_.py.data(), forces_ ? state_.ax.data() : nullptr,
+                              forces_ ? state_.ay.data() : nullptr);
+      SPATIA_CUDA_LAUNCHED("k_integrate");
+      prof_.end(profile);
+      prof_.begin(profile, 1);
+      SPATIA_CUDA_TRY(cudaMemsetAsync(slots_.data(), 0xff, slot_count * sizeof(std::uint32_t)));
+      k_slots_insert<<<nb, bs>>>(g, n, cap, state_.x.data(), state_.y.data(), slots_.data(),
+                                 overflow_.data() + s);
+      SPATIA_CUDA_LAUNCHED("k_slots_insert");
+      prof_.end(profile);
+      prof_.begin(profile, 2);
+      float* in_x = state_.x.data();
+      float* in_y = state_.y.data();
+      float* out_x = jx_.data();
+      float* out_y = jy_.data();
+      for (int it = 0; it < def.iterations; ++it) {
+        // Particles left out of the cells keep their position: copy all first.
+        SPATIA_CUDA_TRY(cudaMemcpyAsync(out_x, in_x, n_ * sizeof(float), cudaMemcpyDeviceToDevice));
+        SPATIA_CUDA_TRY(cudaMemcpyAsync(out_y, in_y, n_ * sizeof(float), cudaMemcpyDeviceToDevice));
+        k_slots_pass<<<grid_blocks(cells, bs), bs>>>(sp, g, cap, slots_.data(), in_x, in_y,
+                                                     state_.r.data(), out_x, out_y);
+        SPATIA_CUDA_LAUNCHED("k_slots_pass");
+        std::swap(in_x, out_x);
+        std::swap(in_y, out_y);
+      }
+      if (in_x != state_.x.data()) {  // an odd number of passes: result is in jx/jy
+        state_.x.swap(jx_);
+        state_.y.swap(jy_);
+      }
+      prof_.end(profile);
+      prof_.begin(profile, 3);
+      k_boundary<<<nb, bs>>>(sp, n, state_.x.data(), state_.y.data(), state_.px.data(),
+                             state_.py.data(), state_.r.data());
+      SPATIA_CUDA_LAUNCHED("k_boundary");
+      prof_.end(profile);
+    }
+    std::vector<unsigned> over(static_cast<std::size_t>(count));
+    SPATIA_CUDA_TRY(cudaMemcpy(over.data(), overflow_.data(), over.size() * sizeof(unsigned),
+                               cudaMemcpyDeviceToHost));
+    for (unsigned o : over) st.grid_overflow = std::max<std::size_t>(st.grid_overflow, o);
+    st.resolve_s += sw.seconds();
+    const double nd = static_cast<double>(n_);
+    const double sd = static_cast<double>(slot_count) * 4.0;
+    static const char* const names[] = {"integrate", "slots_insert", "slots_pass", "boundary"};
+    const double bytes[] = {nd * (32.0 + (forces_ ? 8.0 : 0.0)), sd + nd * 12.0,
+                            def.iterations * (nd * 16.0 + sd + nd * 20.0), nd * 36.0};
+    return prof_.collect(st, names, bytes);
+  }
+
+ private:
+  Status grow(std::size_t cap, std::size_t) override {
+    if (Status s = jx_.reserve(cap); !s) return s;
+    return jy_.reserve(cap);
+  }
+  std::size_t extra_bytes() const override {
+    return jx_.bytes() + jy_.bytes() + slots_.bytes() + overflow_.bytes();
+  }
+  DeviceBuffer<float> jx_, jy_;
+  DeviceBuffer<std::uint32_t> slots_;
+  DeviceBuffer<unsigned> overflow_;
+};
+
+// ---- grid-gpu ----
+class GridGpu final : public GpuSolverBase {
+ public:
+  GridGpu() : GpuSolverBase(true) {}
+  Backend backend() const override { return Backend::grid_gpu; }
+
+  Status run_substeps(const WorldDef& def, const GridSpec& grid, int count, bool profile,
+                      StepStats& st) override {
+    if (n_ == 0) return {};
+    Stopwatch sw;
+    const SubstepParams sp = make_substep_params(def);
+    const DevGrid g = dev_grid(grid);
+    const auto n = static_cast<std::uint32_t>(n_);
+    const std::size_t cells = grid.cells();
+    if (cells > range_.capacity()) {  // at a grid change only
+      DeviceBuffer<uint2> fresh;
+      if (Status s = fresh.reserve(cells); !s) return s;
+      range_.swap(fresh);
+    }
+    int bits = 1;
+    while (bits < 32 && (std::size_t{1} << bits) < cells) ++bits;
+    if (Status s = sort_storage(bits); !s) return s;
+    const int bs = def.gpu_block_size;
+    const unsigned nb = grid_blocks(n_, bs);
+    for (int s = 0; s < count; ++s) {
+      prof_.begin(profile, 0);
+      k_integrate_key<<<nb, bs>>>(sp, g, n, state_.x.data(), state_.y.data(), state_.px.data(),
+                                  state_.py.data(), forces_ ? state_.ax.data() : nullptr,
+                                  forces_ ? state_.ay.data() : nullptr, key_.data(), idx_.data());
+      SPATIA_CUDA_LAUNCHED("k_integrate_key");
+      prof_.end(profile);
+      prof_.begin(profile, 1);
+      std::size_t temp_bytes = temp_.capacity();
+      SPATIA_CUDA_TRY(cub::DeviceRadixSort::SortPairs(temp_.data(), temp_bytes, key_.data(),
+                                                      key_sorted_.data(), idx_.data(),
+                                                      idx_sorted_.data(), n_, 0, bits));
+      prof_.end(profile);
+      prof_.begin(profile, 2);
+      SPATIA_CUDA_TRY(cudaMemsetAsync(range_.data(), 0, cells * sizeof(uint2)));
+      k_reorder<<<nb, bs>>>(n, key_sorted_.data(), idx_sorted_.data(), state_.ptrs(forces_),
+                            alt_.ptrs(forces_), range_.data());
+      SPATIA_CUDA_LAUNCHED("k_reorder");
+      swap_states();
+      prof_.end(profile);
+      prof_.begin(profile, 3);
+      float* in_x = state_.x.data();
+      float* in_y = state_.y.data();
+      float* out_x = alt_.x.data();  // alt_ is free until the next reorder
+      float* out_y = alt_.y.data();
+      for (int it = 0; it < def.iterations; ++it) {
+        const bool last = it + 1 == def.iterations;
+        auto kernel = last ? k_grid_pass<true> : k_grid_pass<false>;
+        kernel<<<nb, bs>>>(sp, g, n, key_sorted_.data(), range_.data(), state_.id.data(), in_x,
+                           in_y, state_.r.data(), out_x, out_y, state_.px.data(),
+                           state_.py.data());
+        SPATIA_CUDA_LAUNCHED("k_grid_pass");
+        std::swap(in_x, out_x);
+        std::swap(in_y, out_y);
+      }
+      if (in_x != state_.x.data()) {
+        state_.x.swap(alt_.x);
+        state_.y.swap(alt_.y);
+      }
+      prof_.end(profile);
+    }
+    SPATIA_CUDA_TRY(cudaDeviceSynchronize());
+    st.resolve_s += sw.seconds();
+    const double nd = static_cast<double>(n_);
+    const double f = forces_ ? 8.0 : 0.0;
+    static const char* const names[] = {"integrate_key", "sort", "reorder", "grid_pass"};
+    // The fewest bytes each must move: integrate_key reads 16 (+8), writes 16 + key + idx;
+    // the sort reads and writes (key, idx) once; reorder reads keys, idx and the state
+    // (28 (+8)) and writes the state and the cell ranges; a pass reads key, id, x, y, r
+    // and writes x, y (the last also px, py).
+    const double bytes[] = {nd * (16.0 + f + 24.0), nd * 16.0,
+                            nd * (8.0 + 2.0 * (24.0 + f)) + static_cast<double>(cells) * 16.0,
+                            nd * def.iterations * 28.0 + nd * 16.0};
+    return prof_.collect(st, names, bytes);
+  }
+
+ private:
+  Status grow(std::size_t cap, std::size_t) override {
+    if (Status s = alt_.reserve(cap, 0, true); !s) return s;
+    for (auto* b : {&key_, &idx_, &key_sorted_, &idx_sorted_})
+      if (Status s = b->reserve(cap); !s) return s;
+    sort_bits_ = -1;  // the sort's scratch depends on n
+    return {};
+  }
+  std::size_t extra_bytes() const override {
+    return alt_.bytes() + key_.bytes() + idx_.bytes() + key_sorted_.bytes() +
+           idx_sorted_.bytes() + range_.bytes() + temp_.bytes();
+  }
+  Status spare_for_download() override { return {}; }  // alt_ is free between steps
+  DevState* spare() override { return &alt_; }
+
+  // CUB's scratch for sorting cap_ pairs on `bits` bits; sized on upload or a grid change.
+  Status sort_storage(int bits) {
+    if (bits == sort_bits_ && sort_n_ == cap_) return {};
+    std::size_t need = 0;
+    SPATIA_CUDA_TRY(cub::DeviceRadixSort::SortPairs(nullptr, need, key_.data(),
+                                                    key_sorted_.data(), idx_.data(),
+                                                    idx_sorted_.data(), cap_, 0, bits));
+    if (need > temp_.capacity()) {
+      DeviceBuffer<unsigned char> fresh;
+      if (Status s = fresh.reserve(need); !s) return s;
+      temp_.swap(fresh);
+    }
+    sort_bits_ = bits;
+    sort_n_ = cap_;
+    return {};
+  }
+  void swap_states() {
+    state_.x.swap(alt_.x);
+    state_.y.swap(alt_.y);
+    state_.px.swap(alt_.px);
+    state_.py.swap(alt_.py);
+    state_.r.swap(alt_.r);
+    state_.id.swap(alt_.id);
+    if (forces_) {
+      state_.ax.swap(alt_.ax);
+      state_.ay.swap(alt_.ay);
+    }
+  }
+
+  DevState alt_;
+  DeviceBuffer<std::uint32_t> key_, idx_, key_sorted_, idx_sorted_;
+  DeviceBuffer<uint2> range_;
+  DeviceBuffer<unsigned char> temp_;
+  int sort_bits_ = -1;
+  std::size_t sort_n_ = 0;
+};
+
+}  // namespace
+}  // namespace gpu
+
+Result<std::unique_ptr<Solver>> make_gpu_solver(Backend b) {
+  const gpu::DeviceInfo& info = gpu::device_info();
+  if (!info.present) {
+    return Error{ErrorCode::unsupported,
+                 gpu::cat("backend '", backend_name(b), "' is not available: ", info.text)};
+  }
+  switch (b) {
+    case Backend::naive_gpu:
+      return std::unique_ptr<Solver>(std::make_unique<gpu::NaiveGpu>());
+    case Backend::grid_gpu_slots:
+      return std::unique_ptr<Solver>(std::make_unique<gpu::SlotsGpu>());
+    case Backend::grid_gpu:
+      return std::unique_ptr<Solver>(std::make_unique<gpu::GridGpu>());
+    default:
+      return Error{ErrorCode::internal, "make_gpu_solver: not a GPU backend"};
+  }
+}
+
+}  // namespace spatia::particles
