@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "cli.hpp"
+#include "spatia/core/file_io.hpp"
 #include "spatia/core/progress.hpp"
 #include "spatia/core/thread_pool.hpp"
 #include "spatia/core/timer.hpp"
@@ -46,6 +47,7 @@ struct BenchArgs {
   float radius = 0.003f;
   float radius_max = 0.0f;
   std::size_t naive_max_n = 10000;
+  std::size_t naive_gpu_max_n = 200000;
   bool scale_world = false;
   std::string csv = "bench/out/particles_bench.csv";
   std::string plot = "bench/out/particles_bench.png";
@@ -53,6 +55,9 @@ struct BenchArgs {
   bool quiet = false;
   bool reference_kernels = false;
   std::uint64_t seed = 1;
+  int block = 256;       // GPU threads per block
+  bool kernels = false;  // GPU: time each kernel group, report bytes against copy bandwidth
+  std::string kernels_csv;  // default: the CSV's name with _kernels
 };
 
 struct RunSpec {
@@ -65,6 +70,8 @@ struct RunSpec {
   bool scale_world;
   int warmup;
   int frames;
+  int block = 256;
+  double ratio = 0.0;  // > 0: grid cells of this many particle diameters (overrides grid)
 };
 
 struct RunResult {
@@ -78,6 +85,9 @@ struct RunResult {
   particles::OverlapStats overlap;
   particles::StepStats phases;  // median-frame phase split, seconds
   double bytes_per_particle = 0;
+  double device_bytes_per_particle = 0;
+  particles::StepStats kernels;  // one profiled frame (GPU, --kernels)
+  std::size_t grid_overflow = 0;
   double particle_substeps_per_s(int substeps) const {
     return ms_per_frame > 0 ? static_cast<double>(spec.n) * substeps / (ms_per_frame * 1e-3) : 0;
   }
@@ -89,6 +99,7 @@ Result<RunResult> run_one(const BenchArgs& a, const RunSpec& spec) {
   def.iterations = a.iterations;
   def.reference_kernels = a.reference_kernels;
   def.backend = spec.backend;
+  def.gpu_block_size = spec.block;
   // Pour and warm up on the study's grid; the grid under test is set before timing (a
   // 25x25 grid would make the warm-up alone take minutes at N = 100,000).
   def.grid_cols = a.grid;
@@ -108,10 +119,12 @@ Result<RunResult> run_one(const BenchArgs& a, const RunSpec& spec) {
   ThreadPool pool(spec.threads);
   RunResult r;
   r.spec = spec;
-  // Pour until every particle is in (seed scene) and warm up with the grid backend, then
-  // switch to the backend under test and time it on that same state. (Warming up the
-  // O(N²) backend itself would cost minutes and measure nothing more.)
-  if (Status s = st->world.set_backend(Backend::grid); !s) return s.error();
+  // Pour until every particle is in (seed scene) and warm up with the grid backend (on the
+  // GPU for a GPU backend), then switch to the backend under test and time it on that same
+  // state. (Warming up the O(N²) backends themselves would cost minutes and measure
+  // nothing more.)
+  const Backend warm = particles::is_gpu(spec.backend) ? Backend::grid_gpu : Backend::grid;
+  if (Status s = st->world.set_backend(warm); !s) return s.error();
   int fill = 0;
   while (st->emitting()) {
     if (Status s = st->step(pool); !s) return s.error();
@@ -122,7 +135,13 @@ Result<RunResult> run_one(const BenchArgs& a, const RunSpec& spec) {
     if (Status s = st->step(pool); !s) return s.error();
   }
   if (Status s = st->world.set_backend(spec.backend); !s) return s.error();
-  if (spec.grid != a.grid && !spec.scale_world) {  // scaled worlds keep their own grid
+  if (spec.ratio > 0.0) {
+    const Box2 b = st->world.def().bounds;
+    const double cell = spec.ratio * 2.0 * st->world.max_radius();
+    const int cols = std::max(1, static_cast<int>(std::floor(b.width() / cell)));
+    const int rows = std::max(1, static_cast<int>(std::floor(b.height() / cell)));
+    if (Status s = st->world.set_grid(cols, rows); !s) return s.error();
+  } else if (spec.grid != a.grid && !spec.scale_world) {  // scaled worlds keep their own grid
     if (Status s = st->world.set_grid(spec.grid, spec.grid); !s) return s.error();
   }
   std::vector<double> ms;
@@ -134,7 +153,14 @@ Result<RunResult> run_one(const BenchArgs& a, const RunSpec& spec) {
     if (Status s = st->world.step(pool); !s) return s.error();
     ms.push_back(sw.seconds() * 1e3);
     phases.push_back(st->world.last_step_stats());
+    r.grid_overflow = std::max(r.grid_overflow, st->world.last_step_stats().grid_overflow);
     if (f >= 2 && budget.seconds() > a.max_seconds) break;  // at least 3 frames
+  }
+  if (a.kernels && particles::is_gpu(spec.backend)) {
+    st->world.set_profiling(true);
+    if (Status s = st->world.step(pool); !s) return s.error();
+    r.kernels = st->world.last_step_stats();
+    st->world.set_profiling(false);
   }
   r.frames_timed = static_cast<int>(ms.size());
   r.ms_per_frame = median(ms);
@@ -145,6 +171,8 @@ Result<RunResult> run_one(const BenchArgs& a, const RunSpec& spec) {
   if (!phases.empty()) r.phases = phases[best];
   r.overlap = particles::overlap_stats(st->world, pool);
   r.bytes_per_particle = st->world.bytes_per_particle();
+  r.device_bytes_per_particle =
+      static_cast<double>(st->world.device_bytes()) / static_cast<double>(std::max<std::size_t>(st->world.size(), 1));
   r.grid_cols = st->world.grid_cols();
   r.grid_rows = st->world.grid_rows();
   const float cell = st->world.def().bounds.width() / static_cast<float>(r.grid_cols);
@@ -170,6 +198,9 @@ nlohmann::json to_json(const BenchArgs& a, const RunResult& r) {
           {"mean_pen_over_d", r.overlap.mean_pen_over_d},
           {"max_pen_over_d", r.overlap.max_pen_over_d},
           {"bytes_per_particle", r.bytes_per_particle},
+          {"device_bytes_per_particle", r.device_bytes_per_particle},
+          {"gpu_block", r.spec.block},
+          {"grid_overflow", r.grid_overflow},
           {"integrate_ms", r.phases.integrate_s * 1e3},
           {"broad_phase_ms", r.phases.broad_phase_s * 1e3},
           {"resolve_ms", r.phases.resolve_s * 1e3},
@@ -185,7 +216,8 @@ const char* kCsvColumns[] = {"sweep",        "scene",        "backend",
                              "cell_over_d",  "ms_per_frame", "fps",
                              "particle_substeps_per_s",      "contacts",
                              "mean_pen_over_d",              "max_pen_over_d",
-                             "bytes_per_particle",           "integrate_ms",
+                             "bytes_per_particle",           "device_bytes_per_particle",
+                             "gpu_block",    "grid_overflow", "integrate_ms",
                              "broad_phase_ms",               "resolve_ms",
                              "boundary_ms",  "scale_world",  "warmup",
                              "frames"};
@@ -244,6 +276,51 @@ Status parse_list(const std::vector<std::string>& in, std::vector<T>& out, const
   return {};
 }
 
+// Per-kernel time and bytes of the profiled frame of each GPU run, against the device's
+// measured copy bandwidth: a table on stdout and a CSV beside the main one.
+Status report_kernels(const BenchArgs& a, const std::vector<RunResult>& results) {
+  auto bw = particles::measure_gpu_copy_bandwidth();
+  if (!bw) return bw.error();
+  const double copy_bps = *bw;
+  std::string csv_path = a.kernels_csv;
+  if (csv_path.empty() && !a.csv.empty()) {
+    const std::filesystem::path p(a.csv);
+    csv_path = (p.parent_path() / (p.stem().string() + "_kernels" + p.extension().string())).string();
+  }
+  std::string csv = "sweep,backend,n,gpu_block,kernel,ms_per_frame,min_bytes_per_frame,gb_per_s,"
+                    "fraction_of_copy_bw,copy_gb_per_s\n";
+  std::printf("device: %s; device-to-device copy %.0f GB/s (read + write)\n",
+              particles::gpu_device_text().c_str(), copy_bps / 1e9);
+  std::printf("%-6s %-15s %10s %5s %-14s %9s %10s %8s %6s\n", "sweep", "backend", "n", "block",
+              "kernel", "ms/frame", "MB/frame", "GB/s", "of_bw");
+  for (const RunResult& r : results) {
+    const particles::StepStats& k = r.kernels;
+    double total_s = 0.0, total_b = 0.0;
+    for (int i = 0; i <= k.kernel_count; ++i) {
+      const bool sum_row = i == k.kernel_count;
+      if (sum_row && k.kernel_count == 0) break;
+      const char* name = sum_row ? "all" : k.kernels[i].name;
+      const double sec = sum_row ? total_s : k.kernels[i].seconds;
+      const double bytes = sum_row ? total_b : k.kernels[i].bytes;
+      total_s += sum_row ? 0.0 : sec;
+      total_b += sum_row ? 0.0 : bytes;
+      const double gbps = sec > 0 ? bytes / sec / 1e9 : 0.0;
+      const double frac = sec > 0 ? bytes / sec / copy_bps : 0.0;
+      std::printf("%-6s %-15s %10zu %5d %-14s %9.3f %10.1f %8.0f %6.2f\n", r.spec.sweep.c_str(),
+                  std::string(particles::backend_name(r.spec.backend)).c_str(), r.spec.n,
+                  r.spec.block, name, sec * 1e3, bytes / 1e6, gbps, frac);
+      csv += fmt::format("{},{},{},{},{},{:.6g},{:.6g},{:.6g},{:.4f},{:.6g}\n", r.spec.sweep,
+                         particles::backend_name(r.spec.backend), r.spec.n, r.spec.block, name,
+                         sec * 1e3, bytes, gbps, frac, copy_bps / 1e9);
+    }
+  }
+  if (!csv_path.empty()) {
+    if (Status s = write_file_atomic(csv_path, csv); !s) return s;
+    if (!a.quiet) std::fprintf(stderr, "wrote %s\n", csv_path.c_str());
+  }
+  return {};
+}
+
 int run_bench(BenchArgs a, const std::vector<std::string>& n_raw,
               const std::vector<std::string>& threads_raw,
               const std::vector<std::string>& backend_raw) {
@@ -282,52 +359,74 @@ int run_bench(BenchArgs a, const std::vector<std::string>& n_raw,
   if (a.warmup < 0) return report(invalid_input("--warmup must be >= 0"));
   if (!(a.max_seconds > 0.0)) return report(invalid_input("--max-seconds must be > 0"));
   if (a.grid < 0) return report(invalid_input("--grid must be >= 0"));
+  if (a.block < 1 || a.block > 1024)
+    return report(invalid_input(fmt::format("--block: {} must be in 1..1024", a.block)));
   if (auto m = particles::parse_solver_mode(a.solver); !m) return report(m.error());
   std::vector<std::string> sweeps;
   for (const auto& w : split_commas({a.sweep})) {
     if (w == "all") {
-      sweeps.insert(sweeps.end(), {"n", "maxn", "grid", "ratio"});
-    } else if (w == "n" || w == "maxn" || w == "grid" || w == "ratio") {
+      sweeps.insert(sweeps.end(), {"n", "maxn", "grid", "ratio", "block"});
+    } else if (w == "n" || w == "maxn" || w == "grid" || w == "ratio" || w == "block") {
       sweeps.push_back(w);
     } else {
-      return report(invalid_input(
-          fmt::format("--sweep: unknown '{}' (expected n, maxn, grid, ratio or all)", w)));
+      return report(invalid_input(fmt::format(
+          "--sweep: unknown '{}' (expected n, maxn, grid, ratio, block or all)", w)));
     }
   }
 
   // ---- plan ----
   std::vector<RunSpec> plan;
   const int tmax = *std::max_element(a.threads.begin(), a.threads.end());
+  auto grid_like = [](Backend b) { return b != Backend::naive && b != Backend::naive_gpu; };
   for (const auto& sw : sweeps) {
     if (sw == "n") {
       for (Backend b : backends)
         for (int t : a.threads)
           for (std::size_t n : a.n) {
             if (b == Backend::naive && n > a.naive_max_n) continue;
-            plan.push_back({"n", *scene, b, t, n, a.grid, a.scale_world, a.warmup, a.frames});
+            if (b == Backend::naive_gpu && n > a.naive_gpu_max_n) continue;
+            RunSpec rs{"n", *scene, b, t, n, a.grid, a.scale_world, a.warmup, a.frames, a.block};
+            plan.push_back(rs);
           }
     } else if (sw == "grid") {
       // The study's grid-size sweep: fixed N, grid from coarse to the finest legal one.
       const std::size_t n = std::min<std::size_t>(*std::max_element(a.n.begin(), a.n.end()), 100000);
       const int finest = static_cast<int>(2.0f / (2.0f * std::max(a.radius, a.radius_max)));
-      for (int g : {25, 50, 100, 150, 200, 250, 300, finest}) {
-        if (g > finest) continue;
-        plan.push_back({"grid", *scene, Backend::grid, tmax, n, g, false, a.warmup, a.frames});
+      for (Backend b : backends) {
+        if (!grid_like(b)) continue;
+        for (int g : {25, 50, 100, 150, 200, 250, 300, finest}) {
+          if (g > finest) continue;
+          plan.push_back({"grid", *scene, b, tmax, n, g, false, a.warmup, a.frames, a.block});
+        }
       }
     } else if (sw == "ratio") {
-      // Cell size / particle diameter from 1 to 4 at fixed N and radius.
-      const std::size_t n = std::min<std::size_t>(*std::max_element(a.n.begin(), a.n.end()), 100000);
-      const double d = 2.0 * std::max(a.radius, a.radius_max);
-      for (double ratio : {1.0, 1.1, 1.25, 1.5, 2.0, 3.0, 4.0}) {
-        const int g = static_cast<int>(std::floor(2.0 / (ratio * d)));
-        plan.push_back({"ratio", *scene, Backend::grid, tmax, n, g, false, a.warmup, a.frames});
+      // Cell size / particle diameter from 1 to 4 at fixed N and radius (in the study's
+      // world up to N = 100,000; at any N with --scale-world).
+      std::size_t n = *std::max_element(a.n.begin(), a.n.end());
+      if (!a.scale_world) n = std::min<std::size_t>(n, 100000);
+      for (Backend b : backends) {
+        if (!grid_like(b)) continue;
+        for (double ratio : {1.0, 1.1, 1.25, 1.5, 2.0, 3.0, 4.0}) {
+          RunSpec rs{"ratio", *scene, b, tmax, n, a.grid, a.scale_world, a.warmup, a.frames, a.block};
+          rs.ratio = ratio;
+          plan.push_back(rs);
+        }
+      }
+    } else if (sw == "block") {
+      // GPU threads per block, at the largest N.
+      const std::size_t n = *std::max_element(a.n.begin(), a.n.end());
+      for (Backend b : backends) {
+        if (!particles::is_gpu(b)) continue;
+        for (int block : {8, 16, 32, 64, 128, 256, 512, 1024})
+          plan.push_back({"block", *scene, b, tmax, n, a.grid, a.scale_world, a.warmup, a.frames, block});
       }
     }
   }
   const bool want_maxn = std::find(sweeps.begin(), sweeps.end(), "maxn") != sweeps.end();
 
   std::vector<RunResult> results;
-  const std::size_t maxn_probes = want_maxn ? backends.size() * 10 : 0;
+  constexpr int kMaxProbes = 14;
+  const std::size_t maxn_probes = want_maxn ? backends.size() * kMaxProbes : 0;
   Progress progress("particles bench", plan.size() + maxn_probes, !a.quiet);
   if (!a.json) print_header();
   auto emit = [&](const RunResult& r) {
@@ -354,12 +453,12 @@ int run_bench(BenchArgs a, const std::vector<std::string>& n_raw,
   if (want_maxn) {
     const double budget_ms = 1000.0 / 60.0;
     for (Backend b : backends) {
-      std::size_t good = 0, bad = 0, n = 1000;
+      std::size_t good = 0, bad = 0, n = particles::is_gpu(b) ? 100000 : 1000;
       int probes = 0;
       std::optional<RunResult> best;
       auto probe = [&](std::size_t pn) -> Result<bool> {
         RunSpec spec{"maxn", *scene, b, tmax, pn, a.grid, true, std::min(a.warmup, 60),
-                     std::min(a.frames, 10)};
+                     std::min(a.frames, 10), a.block};
         progress.set_label(fmt::format("particles bench maxn {} t={} n={}",
                                        particles::backend_name(b), tmax, pn));
         auto r = run_one(a, spec);
@@ -370,7 +469,7 @@ int run_bench(BenchArgs a, const std::vector<std::string>& n_raw,
         if (ok) best = *r;
         return ok;
       };
-      while (probes < 10) {
+      while (probes < kMaxProbes) {
         auto ok = probe(n);
         if (!ok) return report(ok.error());
         if (*ok) {
@@ -386,7 +485,7 @@ int run_bench(BenchArgs a, const std::vector<std::string>& n_raw,
         n = good == 0 ? bad / 2 : (good + bad) / 2;
         if (n < 100) break;
       }
-      done += 10 - static_cast<std::size_t>(probes);
+      done += static_cast<std::size_t>(kMaxProbes - probes);
       progress.set(done);
       if (best) {
         emit(*best);
@@ -402,6 +501,13 @@ int run_bench(BenchArgs a, const std::vector<std::string>& n_raw,
   progress.finish();
   if (!a.json) {
     for (const auto& h : headline) std::printf("largest N at 60 FPS: %s\n", h.c_str());
+  }
+  const bool any_gpu = std::any_of(results.begin(), results.end(),
+                                   [](const RunResult& r) { return particles::is_gpu(r.spec.backend); });
+  if (a.kernels && any_gpu) {
+    if (Status s = report_kernels(a, results); !s) return report(s.error());
+  } else if (a.kernels && !a.quiet) {
+    std::fprintf(stderr, "spatia: --kernels: no GPU backend ran, nothing to report\n");
   }
 
   // ---- CSV and plot ----
@@ -461,8 +567,14 @@ void add_particles_bench(CLI::App& group, std::function<int()>& run) {
   cmd->add_option("--grid", a->grid, "Grid cells across and up (0 = automatic)")->capture_default_str();
   cmd->add_option("--radius", a->radius, "Particle radius")->capture_default_str();
   cmd->add_option("--radius-max", a->radius_max, "Largest radius (variable radii)");
-  cmd->add_option("--sweep", a->sweep, "n, maxn, grid, ratio or all (comma-separated)")->capture_default_str();
+  cmd->add_option("--sweep", a->sweep, "n, maxn, grid, ratio, block or all (comma-separated)")->capture_default_str();
   cmd->add_option("--naive-max-n", a->naive_max_n, "Skip naive above this N in the n sweep")->capture_default_str();
+  cmd->add_option("--naive-gpu-max-n", a->naive_gpu_max_n, "Skip naive-gpu above this N in the n sweep")
+      ->capture_default_str();
+  cmd->add_option("--block", a->block, "GPU threads per block (1..1024)")->capture_default_str();
+  cmd->add_flag("--kernels", a->kernels,
+                "GPU: time each kernel group of one frame; bytes moved against the device's copy "
+                "bandwidth (CSV next to --csv, _kernels)");
   cmd->add_flag("--scale-world", a->scale_world, "Grow the world with N (study density)");
   cmd->add_option("--csv", a->csv, "CSV output ('' for none)")->capture_default_str();
   cmd->add_option("--plot", a->plot, "PNG plot output ('' for none)")->capture_default_str();

@@ -133,7 +133,7 @@ void add_particles_run(CLI::App& group, std::function<int()>& run) {
   cmd->add_option("--scene", a->scene, "seed, lattice, uniform or clustered")->capture_default_str();
   cmd->add_option("--n", a->n, "Particles in the scene")->capture_default_str();
   cmd->add_option("--frames", a->frames, "Frames to simulate")->capture_default_str();
-  cmd->add_option("--backend,-b", a->backend, "naive or grid")->capture_default_str();
+  cmd->add_option("--backend,-b", a->backend, "naive, grid, naive-gpu, grid-gpu-slots or grid-gpu")->capture_default_str();
   cmd->add_option("--solver", a->solver, "gauss-seidel or jacobi (grid)")->capture_default_str();
   cmd->add_option("--threads,-t", a->threads, "Worker threads")->capture_default_str();
   cmd->add_option("--substeps", a->substeps, "Substeps per frame")->capture_default_str();

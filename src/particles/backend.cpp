@@ -5,6 +5,7 @@
 #include <array>
 #include <vector>
 
+#include "gpu.hpp"
 #include "solver.hpp"
 
 namespace spatia::particles {
@@ -36,6 +37,8 @@ std::string_view backend_name(Backend b) {
 }
 
 bool is_gpu(Backend b) { return b != Backend::naive && b != Backend::grid; }
+
+std::string gpu_device_text() { return gpu::device_info().text; }
 
 bool backend_available(Backend b) {
   if (!is_gpu(b)) return true;

@@ -16,6 +16,10 @@ Error not_built(Backend b) {
 
 Result<std::unique_ptr<Solver>> make_gpu_solver(Backend b) { return not_built(b); }
 
+Result<double> measure_gpu_copy_bandwidth() {
+  return Error{ErrorCode::unsupported, "no GPU copy bandwidth: spatia was built without CUDA"};
+}
+
 namespace gpu {
 DeviceInfo device_info() { return DeviceInfo{false, false, "built without CUDA"}; }
 Result<std::vector<Pair>> find_pairs(const Circles&, Backend b) { return not_built(b); }

@@ -42,6 +42,12 @@ void expect_all_backends_agree(const Circles& c, const char* what) {
   EXPECT_EQ(pairs(c, Backend::naive), ref) << what;
   EXPECT_EQ(pairs(c, Backend::naive, 3), ref) << what;
   for (int t : {1, 2, 4}) EXPECT_EQ(pairs(c, Backend::grid, t), ref) << what << " threads=" << t;
+  // The GPU backends too, where this build has them and a device is present.
+  for (Backend b : {Backend::naive_gpu, Backend::grid_gpu}) {
+    if (backend_available(b)) {
+      EXPECT_EQ(pairs(c, b), ref) << what << " " << backend_name(b);
+    }
+  }
 }
 
 // ---- validity ----

@@ -27,6 +27,11 @@ std::span<const Backend> available_backends();
 bool backend_available(Backend b);
 /// True for the CUDA backends.
 bool is_gpu(Backend b);
+/// The CUDA device the GPU backends use (name, memory), or why there is none.
+std::string gpu_device_text();
+/// Device-to-device copy bandwidth of that device, bytes read + written per second
+/// (a 256 MiB buffer copied 20 times, timed with events, median).
+Result<double> measure_gpu_copy_bandwidth();
 
 Result<SolverMode> parse_solver_mode(std::string_view name);
 std::string_view solver_mode_name(SolverMode m);

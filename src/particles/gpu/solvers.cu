@@ -778,6 +778,42 @@ class GridGpu final : public GpuSolverBase {
 }  // namespace
 }  // namespace gpu
 
+Result<double> measure_gpu_copy_bandwidth() {
+  if (!gpu::device_info().present) {
+    return Error{ErrorCode::unsupported, gpu::cat("no copy bandwidth: ", gpu::device_info().text)};
+  }
+  const std::size_t bytes = std::size_t{256} << 20;
+  gpu::DeviceBuffer<unsigned char> a, b;
+  if (Status s = a.reserve(bytes); !s) return s.error();
+  if (Status s = b.reserve(bytes); !s) return s.error();
+  SPATIA_CUDA_TRY(cudaMemset(a.data(), 1, bytes));  // not zeros
+  cudaEvent_t e0, e1;
+  SPATIA_CUDA_TRY(cudaEventCreate(&e0));
+  SPATIA_CUDA_TRY(cudaEventCreate(&e1));
+  std::vector<double> rates;
+  bool failed = false;
+  Error err;
+  for (int k = 0; k < 22 && !failed; ++k) {
+    cudaEventRecord(e0);
+    const cudaError_t e = cudaMemcpyAsync(k % 2 ? a.data() : b.data(), k % 2 ? b.data() : a.data(),
+                                          bytes, cudaMemcpyDeviceToDevice);
+    cudaEventRecord(e1);
+    float ms = 0.0f;
+    if (e != cudaSuccess || cudaEventSynchronize(e1) != cudaSuccess ||
+        cudaEventElapsedTime(&ms, e0, e1) != cudaSuccess) {
+      failed = true;
+      err = gpu::cuda_error(e != cudaSuccess ? e : cudaGetLastError(), "copy bandwidth");
+    } else if (k >= 2) {  // the first two warm up
+      rates.push_back(2.0 * static_cast<double>(bytes) / (ms * 1e-3));
+    }
+  }
+  cudaEventDestroy(e0);
+  cudaEventDestroy(e1);
+  if (failed) return err;
+  std::sort(rates.begin(), rates.end());
+  return rates[rates.size() / 2];
+}
+
 Result<std::unique_ptr<Solver>> make_gpu_solver(Backend b) {
   const gpu::DeviceInfo& info = gpu::device_info();
   if (!info.present) {

@@ -1,0 +1,84 @@
+#!/usr/bin/env bash
+# The GPU particle results under bench/results/h100/: build, tests, compute-sanitizer and
+# benchmarks on the device machine (one H100; CMake, ninja and nvcc but no Debian -dev
+# packages, so the header-only libraries come from .device-deps/, made by
+# ../shared/tools/device-deps and carried with the call).
+#   bench/run_gpu.sh OUT [build] [test] [sanitize] [bench] [bench-quick]
+# Each phase logs to OUT/<phase>.log; results (CSV, tables) go to OUT too.
+set -uo pipefail
+out=${1:?usage: bench/run_gpu.sh OUT [phases...]}
+shift
+phases=${*:-build test sanitize bench}
+mkdir -p "$out"
+deps=$PWD/.device-deps
+b=build-gpu
+spatia=$b/bin/spatia
+has() { [[ " $phases " == *" $1 "* ]]; }
+
+if has build; then
+  {
+    date -u +%FT%TZ
+    nvidia-smi --query-gpu=name,memory.total,clocks.max.sm,clocks.max.mem,driver_version --format=csv
+    nvcc --version | tail -1
+    nproc
+  } > "$out/machine.txt" 2>&1
+  cmake -S . -B $b -G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_ARCHITECTURES=90 \
+    -DSPATIA_CUDA=ON -DSPATIA_BUILD_BENCH=OFF -DSPATIA_GTEST_SOURCE_DIR="$deps/googletest" \
+    -DCMAKE_INCLUDE_PATH="$deps/include" > "$out/build.log" 2>&1 &&
+    cmake --build $b -j"$(nproc)" >> "$out/build.log" 2>&1 || { tail -40 "$out/build.log"; exit 1; }
+  echo "build ok"
+fi
+
+if has test; then
+  ctest --test-dir $b --output-on-failure -j8 > "$out/test.log" 2>&1
+  echo "ctest rc=$?"; tail -4 "$out/test.log"
+  $b/bin/test_particles_gpu > "$out/test_gpu.log" 2>&1
+  echo "test_particles_gpu rc=$?"; grep -E "info|OK|FAILED|PASSED" "$out/test_gpu.log" | head -20
+fi
+
+if has sanitize; then
+  # Small scenes through every GPU kernel: memcheck (bad accesses, leaks) and racecheck
+  # (shared-memory races), plus initcheck (reads of memory nothing wrote).
+  : > "$out/sanitize.log"
+  for tool in memcheck racecheck initcheck; do
+    for be in grid-gpu grid-gpu-slots naive-gpu; do
+      compute-sanitizer --tool $tool --error-exitcode 99 \
+        $spatia particles run --scene seed --n 3000 --frames 20 --backend $be --quiet >> "$out/sanitize.log" 2>&1
+      echo "$tool $be rc=$?" | tee -a "$out/sanitize.log"
+    done
+    $spatia particles run --scene uniform --n 2000 --frames 0 --backend grid -o "$out/u.csv" --quiet
+    for be in grid-gpu naive-gpu; do
+      compute-sanitizer --tool $tool --error-exitcode 99 \
+        $spatia particles pairs --input "$out/u.csv" --backend $be --output /dev/null >> "$out/sanitize.log" 2>&1
+      echo "$tool pairs $be rc=$?" | tee -a "$out/sanitize.log"
+    done
+  done
+  rm -f "$out/u.csv"
+fi
+
+bench() {  # name, then bench flags
+  local name=$1
+  shift
+  $spatia particles bench --quiet --csv "$out/$name.csv" --plot '' "$@" > "$out/$name.txt" 2>&1
+  echo "== $name rc=$?"; cat "$out/$name.txt"
+}
+
+if has bench-quick; then
+  bench quick --scene seed --backend grid-gpu,grid-gpu-slots --n 100000,1000000,10000000 \
+    --scale-world --sweep n --warmup 60 --frames 20 --kernels
+fi
+
+if has bench; then
+  t=$(nproc)
+  # CPU vs GPU time per frame vs N (world scaled with N at the study's density).
+  bench n_gpu --scene seed --backend grid-gpu,grid-gpu-slots,naive-gpu --threads "$t" \
+    --n 10000,100000,1000000,4000000,10000000,16000000 --scale-world --sweep n --kernels
+  bench n_cpu --scene seed --backend grid,naive --threads 1,"$t" --n 10000,100000,1000000 \
+    --scale-world --sweep n --naive-max-n 30000
+  # The headline: the largest N at 60 FPS with 8 substeps.
+  bench maxn_gpu --scene seed --backend grid-gpu,grid-gpu-slots,naive-gpu --threads "$t" --sweep maxn
+  bench maxn_cpu --scene seed --backend grid,naive --threads "$t" --sweep maxn
+  # Block size and cell/particle size ratio at 1M particles.
+  bench block --scene seed --backend grid-gpu,grid-gpu-slots --n 1000000 --scale-world --sweep block
+  bench ratio --scene seed --backend grid-gpu,grid-gpu-slots --n 1000000 --scale-world --sweep ratio
+fi
