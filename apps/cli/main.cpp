@@ -9,6 +9,7 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", "spatia 0.1.0");
   std::function<int()> run;
   spatia::cli::add_particles_commands(app, run);
+  spatia::cli::add_view_commands(app, run);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

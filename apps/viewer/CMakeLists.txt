@@ -1,0 +1,26 @@
+# The viewer shell and its scenes, compiled as objects straight into the spatia executable
+# so that every scene's static registration is linked. Debian ships Dear ImGui's backends
+# as sources (libimgui-dev's examples); they are compiled here.
+find_package(glfw3 3.3 REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(EPOXY REQUIRED IMPORTED_TARGET epoxy)
+pkg_check_modules(IMGUI REQUIRED IMPORTED_TARGET imgui)
+pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)
+set(SPATIA_IMGUI_BACKENDS /usr/share/doc/libimgui-dev/examples/backends CACHE PATH
+    "Where libimgui-dev keeps the GLFW and OpenGL3 backend sources")
+
+add_library(spatia_imgui_backends OBJECT
+  ${SPATIA_IMGUI_BACKENDS}/imgui_impl_glfw.cpp
+  ${SPATIA_IMGUI_BACKENDS}/imgui_impl_opengl3.cpp)
+target_include_directories(spatia_imgui_backends PUBLIC /usr/include/imgui/backends)
+target_link_libraries(spatia_imgui_backends PUBLIC PkgConfig::IMGUI glfw)
+
+add_library(spatia_viewer OBJECT
+  viewer.cpp
+  gl_util.cpp
+  scenes/particles_scene.cpp)
+target_include_directories(spatia_viewer PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(spatia_viewer PUBLIC spatia_particles spatia_scenes spatia_imgui_backends
+  PkgConfig::EPOXY PkgConfig::STB glfw fmt::fmt CLI11::CLI11 nlohmann_json::nlohmann_json
+  PRIVATE spatia_warnings)
+target_compile_definitions(spatia_viewer PUBLIC SPATIA_HAVE_VIEWER)
