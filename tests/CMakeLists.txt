@@ -32,7 +32,19 @@ if(SPATIA_BUILD_CLI)
   target_compile_definitions(test_cli PRIVATE SPATIA_EXE="$<TARGET_FILE:spatia>"
                                               SPATIA_TEST_TMP="${CMAKE_BINARY_DIR}/test_tmp")
   target_link_libraries(test_cli PRIVATE nlohmann_json::nlohmann_json)
+  target_include_directories(test_cli PRIVATE ${PROJECT_SOURCE_DIR}/tests)
   add_dependencies(test_cli spatia)
+endif()
+
+if(SPATIA_BUILD_VIEWER)
+  find_program(SPATIA_XVFB_RUN xvfb-run REQUIRED)
+  spatia_test(test_viewer viewer/test_viewer.cpp)
+  target_compile_definitions(test_viewer PRIVATE SPATIA_EXE="$<TARGET_FILE:spatia>"
+                                                 SPATIA_TEST_TMP="${CMAKE_BINARY_DIR}/test_tmp"
+                                                 SPATIA_XVFB_RUN="${SPATIA_XVFB_RUN}")
+  target_link_libraries(test_viewer PRIVATE nlohmann_json::nlohmann_json PkgConfig::STB)
+  target_include_directories(test_viewer PRIVATE ${PROJECT_SOURCE_DIR}/tests)
+  add_dependencies(test_viewer spatia)
 endif()
 
 # The fuzz target's entry point, replayed on its corpus with the normal compiler.

@@ -1,11 +1,7 @@
 # The viewer shell and its scenes, compiled as objects straight into the spatia executable
 # so that every scene's static registration is linked. Debian ships Dear ImGui's backends
 # as sources (libimgui-dev's examples); they are compiled here.
-find_package(glfw3 3.3 REQUIRED)
-find_package(PkgConfig REQUIRED)
-pkg_check_modules(EPOXY REQUIRED IMPORTED_TARGET epoxy)
-pkg_check_modules(IMGUI REQUIRED IMPORTED_TARGET imgui)
-pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)
+# (glfw, PkgConfig::EPOXY, ::IMGUI and ::STB are found at the top level.)
 set(SPATIA_IMGUI_BACKENDS /usr/share/doc/libimgui-dev/examples/backends CACHE PATH
     "Where libimgui-dev keeps the GLFW and OpenGL3 backend sources")
 

@@ -13,44 +13,11 @@
 #include <sstream>
 #include <string>
 
+#include "support/run_exe.hpp"
+
 namespace {
 
-namespace fs = std::filesystem;
 using ::testing::HasSubstr;
-
-struct Outcome {
-  int code = -1;
-  std::string out;  // stdout
-  std::string err;  // stderr
-};
-
-Outcome run(const std::string& args) {
-  fs::create_directories(SPATIA_TEST_TMP);
-  // ctest runs each test in its own process, in parallel: one stderr file per process.
-  const std::string err_path =
-      std::string(SPATIA_TEST_TMP) + "/stderr." + std::to_string(getpid()) + ".txt";
-  const std::string cmd = std::string(SPATIA_EXE) + " " + args + " 2>" + err_path;
-  Outcome r;
-  FILE* p = popen(cmd.c_str(), "r");
-  if (!p) return r;
-  std::array<char, 4096> buf{};
-  std::size_t got;
-  while ((got = fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), got);
-  const int status = pclose(p);
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  std::ifstream e(err_path);
-  std::stringstream ss;
-  ss << e.rdbuf();
-  r.err = ss.str();
-  return r;
-}
-
-std::string write(const std::string& name, const std::string& text) {
-  fs::create_directories(SPATIA_TEST_TMP);
-  const std::string path = std::string(SPATIA_TEST_TMP) + "/" + std::to_string(getpid()) + "." + name;
-  std::ofstream(path, std::ios::binary) << text;
-  return path;
-}
 
 const char* kCircles = "x,y,r\n0,0,1\n1.5,0,1\n3.5,0,1\n0,0.5,0.1\n";
 

@@ -1,0 +1,111 @@
+// The viewer as a user runs it, headless under Xvfb + Mesa: it opens the particle scene,
+// renders frames, writes a screenshot, and the picture is checked (particles where they
+// should be, the panel drawn); a backend switch while running keeps every particle; no
+// display is a clear error.
+#include <gtest/gtest.h>
+#include <stb_image.h>
+
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "support/run_exe.hpp"
+
+namespace {
+
+// xvfb-run with its own server number (-a) and a screen of the viewer's default size. Mesa
+// and X11 keep some allocations until exit, which LeakSanitizer (in the sanitizer build)
+// would report as the viewer's: leak checking is off for these runs only.
+const std::string kXvfb = "ASAN_OPTIONS=\"$ASAN_OPTIONS:detect_leaks=0\" " + std::string(SPATIA_XVFB_RUN) +
+                          " -a -s '-screen 0 1280x720x24' ";
+
+struct Image {
+  int w = 0, h = 0;
+  std::vector<unsigned char> rgb;
+  const unsigned char* at(int x, int y) const { return &rgb[(static_cast<std::size_t>(y) * w + x) * 3]; }
+};
+
+Image load(const std::string& path) {
+  Image im;
+  int n = 0;
+  unsigned char* data = stbi_load(path.c_str(), &im.w, &im.h, &n, 3);
+  if (!data) return im;
+  im.rgb.assign(data, data + static_cast<std::size_t>(im.w) * im.h * 3);
+  stbi_image_free(data);
+  return im;
+}
+
+// Fraction of pixels in [x0,x1)x[y0,y1) (y from the top) for which pred(r, g, b) holds.
+template <class F>
+double fraction(const Image& im, int x0, int y0, int x1, int y1, F pred) {
+  long hits = 0, all = 0;
+  for (int y = y0; y < y1; ++y)
+    for (int x = x0; x < x1; ++x, ++all) {
+      const unsigned char* p = im.at(x, y);
+      hits += pred(p[0], p[1], p[2]) ? 1 : 0;
+    }
+  return all ? static_cast<double>(hits) / static_cast<double>(all) : 0.0;
+}
+
+// A particle at rest is drawn blue (colour by speed); the world background is grey.
+bool particle_blue(int r, int g, int b) { return b > 120 && b > r + 40 && b > g + 20; }
+bool bright_text(int r, int g, int b) { return r > 180 && g > 180 && b > 180; }
+
+nlohmann::json summary(const Outcome& o) {
+  const auto start = o.out.find('{');
+  if (start == std::string::npos) return {};
+  return nlohmann::json::parse(o.out.substr(start), nullptr, false);
+}
+
+TEST(Viewer, particle_scene_renders_a_settled_pile_and_the_panel) {
+  const std::string png = std::string(SPATIA_TEST_TMP) + "/viewer_lattice." + std::to_string(getpid()) + ".png";
+  Outcome o = run_with(kXvfb, "view particles --scene lattice --n 30000 --frames 20 --screenshot " + png);
+  ASSERT_EQ(o.code, 0) << o.err;
+  const nlohmann::json j = summary(o);
+  EXPECT_EQ(j.value("particles", 0), 30000) << o.out;
+  EXPECT_EQ(j.value("non_finite", -1), 0);
+  EXPECT_EQ(j.value("outside", -1), 0);
+  const Image im = load(png);
+  ASSERT_EQ(im.w, 1280);
+  ASSERT_EQ(im.h, 720);
+  // The world [-1,1]² is fitted to the window's height and centred: x in about
+  // [295, 985], y in about [15, 705]. 30,000 touching particles of r 0.003 fill its bottom
+  // quarter (90 rows): particles of about 2 px cover a good part of the bottom band, and
+  // none is in the top band.
+  const double bottom = fraction(im, 420, 600, 940, 700, particle_blue);
+  const double top = fraction(im, 420, 40, 940, 300, particle_blue);
+  EXPECT_GT(bottom, 0.1) << "bottom band";
+  EXPECT_LT(top, 0.001) << "top band";
+  // The panel (top left) has its text drawn.
+  EXPECT_GT(fraction(im, 15, 50, 370, 300, bright_text), 0.01) << "panel text";
+}
+
+TEST(Viewer, backend_switch_while_running_keeps_every_particle) {
+  for (const char* to : {"naive", "grid"}) {
+    Outcome o = run_with(kXvfb, std::string("view particles --scene uniform --n 3000 --backend ") +
+                                    (std::string(to) == "grid" ? "naive" : "grid") +
+                                    " --frames 12 --switch-at 6 --switch-backend " + to);
+    ASSERT_EQ(o.code, 0) << o.err;
+    const nlohmann::json j = summary(o);
+    EXPECT_EQ(j.value("backend", ""), to);
+    EXPECT_EQ(j.value("particles", 0), 3000);
+    EXPECT_EQ(j.value("sim_frames", 0), 12);
+    EXPECT_EQ(j.value("non_finite", -1), 0);
+    EXPECT_EQ(j.value("outside", -1), 0);
+  }
+}
+
+TEST(Viewer, no_display_is_a_clear_error) {
+  Outcome o = run_with("env -u DISPLAY -u WAYLAND_DISPLAY ", "view particles --frames 2");
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.err.find("no display"), std::string::npos) << o.err;
+}
+
+TEST(Viewer, bad_options_are_usage_errors) {
+  EXPECT_EQ(run_with(kXvfb, "view particles --backend warp --frames 2").code, 2);
+  EXPECT_EQ(run_with(kXvfb, "view particles --scene nowhere --frames 2").code, 2);
+  EXPECT_EQ(run("view particles --screenshot x.png").code, 2);  // needs --frames
+  EXPECT_EQ(run("view particles --frames -3").code, 2);
+  EXPECT_EQ(run("view nosuchscene").code, 2);
+}
+
+}  // namespace
