@@ -7,6 +7,7 @@ option(SPATIA_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(SPATIA_BUILD_BENCH "Build Google Benchmark micro benchmarks" ON)
 option(SPATIA_BUILD_FUZZ "Build libFuzzer targets (needs clang)" OFF)
 option(SPATIA_BUILD_VIEWER "Build the GLFW/ImGui viewer (spatia view)" ON)
+option(SPATIA_BUILD_ISO "Build iso (NIfTI volumes to isosurfaces; needs nifticlib)" ON)
 set(SPATIA_CUDA "AUTO" CACHE STRING "CUDA backends: AUTO, ON or OFF")
 set(SPATIA_SANITIZE "" CACHE STRING "Sanitizers to build with: address,undefined or thread")
 set(SPATIA_GTEST_SOURCE_DIR "" CACHE PATH "GoogleTest sources to add_subdirectory when GTest is not installed")
@@ -28,7 +29,7 @@ target_compile_options(spatia_warnings INTERFACE
   $<$<COMPILE_LANGUAGE:CXX>:-Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion -Werror>)
 
 if(SPATIA_SANITIZE)
-  add_compile_options($<$<COMPILE_LANGUAGE:CXX>:-fsanitize=${SPATIA_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all>)
+  add_compile_options("$<$<COMPILE_LANGUAGE:CXX>:-fsanitize=${SPATIA_SANITIZE};-fno-omit-frame-pointer;-fno-sanitize-recover=all>")
   add_link_options(-fsanitize=${SPATIA_SANITIZE})
 endif()
 

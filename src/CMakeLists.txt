@@ -2,7 +2,8 @@
 add_library(spatia_core
   core/thread_pool.cpp
   core/progress.cpp
-  core/file_io.cpp)
+  core/file_io.cpp
+  core/mesh.cpp)
 target_include_directories(spatia_core PUBLIC ${PROJECT_SOURCE_DIR}/include)
 target_link_libraries(spatia_core PUBLIC Threads::Threads PRIVATE spatia_warnings)
 target_compile_features(spatia_core PUBLIC cxx_std_20)
@@ -36,3 +37,23 @@ target_compile_options(spatia_particles PRIVATE
 add_library(spatia_scenes ${PROJECT_SOURCE_DIR}/scenes/particles.cpp)
 target_include_directories(spatia_scenes PUBLIC ${PROJECT_SOURCE_DIR}/scenes)
 target_link_libraries(spatia_scenes PUBLIC spatia_particles PRIVATE fmt::fmt spatia_warnings)
+
+# ---- iso -------------------------------------------------------------------------------------
+# nifticlib: Debian's packaged CMake config (NIFTI) is broken, so link its libraries directly.
+if(SPATIA_BUILD_ISO)
+  find_path(SPATIA_NIFTI_INCLUDE nifti2_io.h PATH_SUFFIXES nifti)
+  find_library(SPATIA_NIFTI2_LIB nifti2)
+  find_library(SPATIA_ZNZ_LIB znz)
+  find_package(ZLIB)
+  if(NOT SPATIA_NIFTI_INCLUDE OR NOT SPATIA_NIFTI2_LIB OR NOT SPATIA_ZNZ_LIB OR NOT ZLIB_FOUND)
+    message(FATAL_ERROR "iso needs libnifti2-dev and zlib1g-dev (run tools/install-deps), or "
+                        "configure with -DSPATIA_BUILD_ISO=OFF")
+  endif()
+  add_library(spatia_iso
+    iso/nifti.cpp
+    iso/marching_cubes.cpp
+    iso/mesh_io.cpp)
+  target_link_libraries(spatia_iso PUBLIC spatia_core PRIVATE ${SPATIA_NIFTI2_LIB} ${SPATIA_ZNZ_LIB}
+    ZLIB::ZLIB fmt::fmt spatia_warnings)
+  target_include_directories(spatia_iso PRIVATE ${SPATIA_NIFTI_INCLUDE})
+endif()

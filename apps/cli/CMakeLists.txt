@@ -11,3 +11,8 @@ target_compile_definitions(spatia PRIVATE SPATIA_SOURCE_DIR="${PROJECT_SOURCE_DI
 if(SPATIA_BUILD_VIEWER)
   target_link_libraries(spatia PRIVATE spatia_viewer spatia_imgui_backends)
 endif()
+if(SPATIA_BUILD_ISO)
+  target_sources(spatia PRIVATE iso.cpp)
+  target_link_libraries(spatia PRIVATE spatia_iso)
+  target_compile_definitions(spatia PRIVATE SPATIA_HAVE_ISO)
+endif()

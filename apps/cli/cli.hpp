@@ -26,6 +26,8 @@ void add_particles_commands(CLI::App& app, std::function<int()>& run);
 void add_particles_pairs(CLI::App& group, std::function<int()>& run);
 void add_particles_bench(CLI::App& group, std::function<int()>& run);
 void add_particles_run(CLI::App& group, std::function<int()>& run);
+/// Registers `iso` (extraction) and `iso info`.
+void add_iso_commands(CLI::App& app, std::function<int()>& run);
 /// Registers `view <scene>` (or a stub that explains the viewer is not built).
 void add_view_commands(CLI::App& app, std::function<int()>& run);
 

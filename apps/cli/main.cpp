@@ -9,6 +9,9 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", "spatia 0.1.0");
   std::function<int()> run;
   spatia::cli::add_particles_commands(app, run);
+#ifdef SPATIA_HAVE_ISO
+  spatia::cli::add_iso_commands(app, run);
+#endif
   spatia::cli::add_view_commands(app, run);
   try {
     app.parse(argc, argv);

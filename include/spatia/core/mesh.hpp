@@ -1,0 +1,41 @@
+// spatia/core/mesh.hpp — an indexed triangle mesh with per-vertex normals, and the
+// measurements every mesh producer is checked with (area, volume, edge manifoldness).
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+namespace spatia {
+
+struct Mesh {
+  std::vector<std::array<float, 3>> positions;
+  std::vector<std::array<float, 3>> normals;  // unit length, one per position (may be empty)
+  std::vector<std::array<std::uint32_t, 3>> triangles;  // counter-clockwise seen from outside
+  std::size_t heap_bytes() const {
+    return positions.capacity() * sizeof(positions[0]) + normals.capacity() * sizeof(normals[0]) +
+           triangles.capacity() * sizeof(triangles[0]);
+  }
+};
+
+struct MeshStats {
+  std::size_t vertices = 0;
+  std::size_t triangles = 0;
+  double area = 0.0;            // sum of triangle areas
+  double volume = 0.0;          // signed enclosed volume (divergence theorem); > 0 when outward
+  std::size_t edges = 0;        // distinct undirected edges
+  std::size_t boundary_edges = 0;     // used by one triangle
+  std::size_t non_manifold_edges = 0; // used by more than two, or twice in the same direction
+  std::size_t degenerate_triangles = 0;  // repeated index or zero area
+  long long euler() const {
+    return static_cast<long long>(vertices) - static_cast<long long>(edges) +
+           static_cast<long long>(triangles);
+  }
+  bool closed() const { return boundary_edges == 0 && non_manifold_edges == 0; }
+};
+
+/// Measures a mesh (O(T log T)). Vertices that no triangle uses are not counted in vertices.
+MeshStats mesh_stats(const Mesh& m);
+
+}  // namespace spatia

@@ -1,0 +1,36 @@
+// spatia/iso/marching_cubes.hpp — isosurface extraction: an indexed, consistently wound,
+// watertight (wherever the surface is closed) triangle mesh with shared vertices and normals
+// from the volume gradient. A voxel is inside when its value is >= the level (NaN: outside).
+#pragma once
+
+#include <functional>
+
+#include "spatia/core/error.hpp"
+#include "spatia/core/mesh.hpp"
+#include "spatia/core/thread_pool.hpp"
+#include "spatia/iso/volume.hpp"
+
+namespace spatia::iso {
+
+struct ExtractOptions {
+  /// Threshold in the volume's units (see level_from_normalized for the study's 0..255).
+  float level = 0.0f;
+  /// Vertices where the linear interpolation of the two voxel values crosses the level
+  /// (true), or at edge midpoints (false, the study's other mode).
+  bool interpolate = true;
+  /// Vertex coordinates in voxel indices (true) or scanner millimetres through the
+  /// volume's affine (false).
+  bool voxel_coords = false;
+  /// Progress in [0, 1], called on the calling thread.
+  std::function<void(double)> progress;
+};
+
+/// The study's normalised threshold: values scaled to 0..255 by the volume's maximum.
+/// Fails when the maximum is not positive (nothing to scale by).
+Result<float> level_from_normalized(const Volume& v, double level255);
+
+/// Extracts the isosurface. Fails (invalid_input) when the level lies outside the volume's
+/// value range, where the mesh would be empty. The result does not depend on pool's size.
+Result<Mesh> extract_isosurface(const Volume& v, const ExtractOptions& opt, ThreadPool& pool);
+
+}  // namespace spatia::iso

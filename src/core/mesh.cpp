@@ -1,0 +1,58 @@
+#include "spatia/core/mesh.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace spatia {
+
+MeshStats mesh_stats(const Mesh& m) {
+  MeshStats s;
+  s.triangles = m.triangles.size();
+  // Directed edges (a, b) as 64-bit keys; sorting groups each undirected edge.
+  std::vector<std::uint64_t> keys;
+  keys.reserve(m.triangles.size() * 3);
+  std::vector<char> used(m.positions.size(), 0);
+  for (const auto& t : m.triangles) {
+    const auto& a = m.positions[t[0]];
+    const auto& b = m.positions[t[1]];
+    const auto& c = m.positions[t[2]];
+    const double ux = b[0] - a[0], uy = b[1] - a[1], uz = b[2] - a[2];
+    const double vx = c[0] - a[0], vy = c[1] - a[1], vz = c[2] - a[2];
+    const double cx = uy * vz - uz * vy, cy = uz * vx - ux * vz, cz = ux * vy - uy * vx;
+    const double area = 0.5 * std::sqrt(cx * cx + cy * cy + cz * cz);
+    s.area += area;
+    // Volume of the tetrahedron (origin, a, b, c) = a . (b x c) / 6.
+    s.volume += (static_cast<double>(a[0]) * (static_cast<double>(b[1]) * c[2] - static_cast<double>(b[2]) * c[1]) +
+                 static_cast<double>(a[1]) * (static_cast<double>(b[2]) * c[0] - static_cast<double>(b[0]) * c[2]) +
+                 static_cast<double>(a[2]) * (static_cast<double>(b[0]) * c[1] - static_cast<double>(b[1]) * c[0])) /
+                6.0;
+    if (t[0] == t[1] || t[1] == t[2] || t[0] == t[2] || !(area > 0.0)) ++s.degenerate_triangles;
+    for (int e = 0; e < 3; ++e) {
+      const std::uint64_t p = t[static_cast<std::size_t>(e)];
+      const std::uint64_t q = t[static_cast<std::size_t>((e + 1) % 3)];
+      keys.push_back(std::min(p, q) << 33 | std::max(p, q) << 1 | (p < q ? 0 : 1));
+      used[p] = 1;
+    }
+  }
+  s.vertices = static_cast<std::size_t>(std::count(used.begin(), used.end(), 1));
+  std::sort(keys.begin(), keys.end());
+  for (std::size_t i = 0; i < keys.size();) {
+    std::size_t j = i;
+    int forward = 0, backward = 0;
+    while (j < keys.size() && (keys[j] >> 1) == (keys[i] >> 1)) {
+      (keys[j] & 1 ? backward : forward)++;
+      ++j;
+    }
+    ++s.edges;
+    const int uses = forward + backward;
+    if (uses == 1) {
+      ++s.boundary_edges;
+    } else if (uses > 2 || forward != 1 || backward != 1) {
+      ++s.non_manifold_edges;  // more than two faces, or two faces with clashing winding
+    }
+    i = j;
+  }
+  return s;
+}
+
+}  // namespace spatia

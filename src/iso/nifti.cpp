@@ -1,0 +1,258 @@
+// nifti.cpp — NIfTI volumes through nifticlib. nifticlib parses the header (NIfTI-1/-2,
+// ANALYZE, .hdr/.img pairs, byte order, qform/sform); the voxel data is then read here in
+// chunks through zlib (plain or gzip files alike), converted to float and scaled, so that a
+// header can be checked against memory and against the file before anything is allocated,
+// and loading can report progress.
+#include <fmt/format.h>
+#include <nifti2_io.h>
+#include <zlib.h>
+
+#include <algorithm>
+#include <bit>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <limits>
+#include <memory>
+
+#include "spatia/iso/volume.hpp"
+
+namespace spatia::iso {
+
+void Volume::update_range() {
+  float lo = std::numeric_limits<float>::infinity();
+  float hi = -lo;
+  std::size_t nans = 0;
+  for (float v : data) {
+    if (!std::isfinite(v)) {
+      ++nans;
+      continue;
+    }
+    lo = std::min(lo, v);
+    hi = std::max(hi, v);
+  }
+  nan_count = nans;
+  if (nans == data.size()) lo = hi = 0.0f;
+  min_value = lo;
+  max_value = hi;
+}
+
+namespace {
+
+struct NimDeleter {
+  void operator()(nifti_image* p) const { nifti_image_free(p); }
+};
+
+struct GzDeleter {
+  void operator()(gzFile_s* f) const { gzclose(f); }
+};
+
+// Bytes per voxel and the name of a datatype we can convert, or 0 when unsupported.
+int supported_bytes(int dt, std::string& name) {
+  switch (dt) {
+    case DT_UINT8: name = "UINT8"; return 1;
+    case DT_INT8: name = "INT8"; return 1;
+    case DT_INT16: name = "INT16"; return 2;
+    case DT_UINT16: name = "UINT16"; return 2;
+    case DT_INT32: name = "INT32"; return 4;
+    case DT_UINT32: name = "UINT32"; return 4;
+    case DT_INT64: name = "INT64"; return 8;
+    case DT_UINT64: name = "UINT64"; return 8;
+    case DT_FLOAT32: name = "FLOAT32"; return 4;
+    case DT_FLOAT64: name = "FLOAT64"; return 8;
+    default: return 0;
+  }
+}
+
+std::string unsupported_name(int dt) {
+  switch (dt) {
+    case DT_COMPLEX64: return "COMPLEX64";
+    case DT_COMPLEX128: return "COMPLEX128";
+    case DT_COMPLEX256: return "COMPLEX256";
+    case DT_RGB24: return "RGB24";
+    case DT_RGBA32: return "RGBA32";
+    case DT_FLOAT128: return "FLOAT128";
+    case DT_BINARY: return "BINARY (1 bit)";
+    default: return fmt::format("code {}", dt);
+  }
+}
+
+template <class T>
+void convert(const unsigned char* src, std::size_t n, bool swap, float* dst) {
+  for (std::size_t i = 0; i < n; ++i) {
+    T v;
+    std::memcpy(&v, src + i * sizeof(T), sizeof(T));
+    if (swap) {
+      if constexpr (sizeof(T) > 1) {
+        unsigned char b[sizeof(T)];
+        std::memcpy(b, &v, sizeof(T));
+        std::reverse(b, b + sizeof(T));
+        std::memcpy(&v, b, sizeof(T));
+      }
+    }
+    dst[i] = static_cast<float>(v);
+  }
+}
+
+void convert_any(int dt, const unsigned char* src, std::size_t n, bool swap, float* dst) {
+  switch (dt) {
+    case DT_UINT8: convert<std::uint8_t>(src, n, swap, dst); break;
+    case DT_INT8: convert<std::int8_t>(src, n, swap, dst); break;
+    case DT_INT16: convert<std::int16_t>(src, n, swap, dst); break;
+    case DT_UINT16: convert<std::uint16_t>(src, n, swap, dst); break;
+    case DT_INT32: convert<std::int32_t>(src, n, swap, dst); break;
+    case DT_UINT32: convert<std::uint32_t>(src, n, swap, dst); break;
+    case DT_INT64: convert<std::int64_t>(src, n, swap, dst); break;
+    case DT_UINT64: convert<std::uint64_t>(src, n, swap, dst); break;
+    case DT_FLOAT32: convert<float>(src, n, swap, dst); break;
+    case DT_FLOAT64: convert<double>(src, n, swap, dst); break;
+    default: break;
+  }
+}
+
+// The uncompressed size a gzip file claims in its trailer (mod 2^32), if it is one.
+bool gzip_isize(const std::string& path, std::uint64_t& isize) {
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (!f) return false;
+  unsigned char magic[2] = {0, 0};
+  bool ok = std::fread(magic, 1, 2, f) == 2 && magic[0] == 0x1f && magic[1] == 0x8b;
+  unsigned char t[4];
+  ok = ok && std::fseek(f, -4, SEEK_END) == 0 && std::fread(t, 1, 4, f) == 4;
+  std::fclose(f);
+  if (ok) isize = t[0] | (t[1] << 8) | (t[2] << 16) | (static_cast<std::uint64_t>(t[3]) << 24);
+  return ok;
+}
+
+}  // namespace
+
+Result<Volume> load_nifti(const std::string& path, const LoadOptions& opt) {
+  auto bad = [&](const std::string& what) { return Error{ErrorCode::invalid_input, path + ": " + what}; };
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec)) {
+    return bad(std::filesystem::exists(path, ec) ? "not a regular file" : "no such file");
+  }
+  nifti_set_debug_level(0);  // our messages, not nifticlib's
+  std::unique_ptr<nifti_image, NimDeleter> nim(nifti_image_read(path.c_str(), 0));
+  if (!nim) {
+    return bad("not a readable NIfTI-1/NIfTI-2/ANALYZE file (bad header size or magic, bad gzip "
+               "stream, or truncated header)");
+  }
+  Volume v;
+  v.nifti_version = nim->nifti_type >= NIFTI_FTYPE_NIFTI2_1 ? 2 : 1;
+  // Dimensions: dim[0] in 1..7; each used dimension >= 1; missing spatial ones are 1.
+  const int64_t ndim = nim->dim[0];
+  if (ndim < 1 || ndim > 7) return bad(fmt::format("dim[0] = {} (must be 1..7)", ndim));
+  int64_t d[8];
+  for (int i = 1; i <= 7; ++i) {
+    d[i] = i <= ndim ? nim->dim[i] : 1;
+    if (d[i] < 1) return bad(fmt::format("dim[{}] = {} (dimensions must be >= 1)", i, d[i]));
+    if (d[i] > (int64_t{1} << 31)) return bad(fmt::format("dim[{}] = {} is too large", i, d[i]));
+  }
+  std::string dtname;
+  const int nbyper = supported_bytes(nim->datatype, dtname);
+  if (nbyper == 0) {
+    return Error{ErrorCode::unsupported,
+                 path + ": datatype " + unsupported_name(nim->datatype) +
+                     " is not supported (only real integer and float scalars have an isosurface)"};
+  }
+  v.datatype = dtname;
+  // Sizes, checked before allocating: the voxels of one volume, as float, within max_bytes.
+  const double vox3 = static_cast<double>(d[1]) * static_cast<double>(d[2]) * static_cast<double>(d[3]);
+  double nvol = 1;
+  for (int i = 4; i <= 7; ++i) nvol *= static_cast<double>(d[i]);
+  if (vox3 * 4.0 > static_cast<double>(opt.max_bytes)) {
+    return Error{ErrorCode::resource,
+                 fmt::format("{}: {}x{}x{} voxels need {:.1f} GiB as float, more than the {:.1f} GiB allowed",
+                             path, d[1], d[2], d[3], vox3 * 4.0 / (1 << 30),
+                             static_cast<double>(opt.max_bytes) / (1 << 30))};
+  }
+  if (nvol > 1e9) return bad(fmt::format("{} volumes is not plausible", nvol));
+  v.volumes = static_cast<int>(nvol);
+  if (opt.volume < 0 || opt.volume >= v.volumes) {
+    return bad(fmt::format("volume {} does not exist (the file has {}: 0..{})", opt.volume, v.volumes,
+                           v.volumes - 1));
+  }
+  v.volume_index = opt.volume;
+  const auto vol_bytes = static_cast<std::uint64_t>(vox3) * static_cast<std::uint64_t>(nbyper);
+  const auto offset = static_cast<std::uint64_t>(std::max<int64_t>(nim->iname_offset, 0));
+  const std::uint64_t need = offset + vol_bytes * static_cast<std::uint64_t>(opt.volume + 1);
+  const std::string iname = nim->iname ? nim->iname : path;
+  std::uint64_t isize = 0;
+  if (gzip_isize(iname, isize)) {
+    // The trailer holds the size mod 2^32: conclusive only below 4 GiB.
+    if (need < (std::uint64_t{1} << 32) && isize < need && isize != 0) {
+      return bad(fmt::format("the header needs {} bytes of image data but the gzip stream holds {}",
+                             need, isize));
+    }
+  } else {
+    const auto size = std::filesystem::file_size(iname, ec);
+    if (ec) return bad(fmt::format("cannot read the image file {}", iname));
+    if (size < need) {
+      return bad(fmt::format("truncated: the header needs {} bytes of image data, {} has {}", need,
+                             iname, size));
+    }
+  }
+  // Affine: sform first, then qform, else the voxel size alone.
+  auto set_affine = [&](const nifti_dmat44& m) {
+    for (int r = 0; r < 4; ++r)
+      for (int c = 0; c < 4; ++c) v.affine[static_cast<std::size_t>(r * 4 + c)] = m.m[r][c];
+  };
+  for (int i = 0; i < 3; ++i) {
+    const double p = nim->pixdim[i + 1];
+    v.spacing[static_cast<std::size_t>(i)] = std::isfinite(p) && p > 0 ? p : 1.0;
+  }
+  if (nim->sform_code > 0) {
+    set_affine(nim->sto_xyz);
+    v.affine_source = "sform";
+  } else if (nim->qform_code > 0) {
+    set_affine(nim->qto_xyz);
+    v.affine_source = "qform";
+  } else {
+    v.affine = {v.spacing[0], 0, 0, 0, 0, v.spacing[1], 0, 0, 0, 0, v.spacing[2], 0, 0, 0, 0, 1};
+    v.affine_source = "pixdim";
+  }
+  for (double a : v.affine)
+    if (!std::isfinite(a)) return bad("the " + v.affine_source + " affine is not finite");
+
+  // Data: seek to the chosen volume, read and convert in chunks.
+  std::unique_ptr<gzFile_s, GzDeleter> gz(gzopen(iname.c_str(), "rb"));
+  if (!gz) return bad(fmt::format("cannot open the image file {}", iname));
+  gzbuffer(gz.get(), 1 << 20);
+  const std::uint64_t start = offset + vol_bytes * static_cast<std::uint64_t>(opt.volume);
+  if (start > static_cast<std::uint64_t>(std::numeric_limits<z_off_t>::max()) ||
+      gzseek(gz.get(), static_cast<z_off_t>(start), SEEK_SET) < 0) {
+    return bad("truncated or corrupt: cannot seek to the image data");
+  }
+  v.nx = static_cast<int>(d[1]);
+  v.ny = static_cast<int>(d[2]);
+  v.nz = static_cast<int>(d[3]);
+  v.data.resize(v.voxels());
+  const bool swap = nim->byteorder != nifti_short_order();
+  const std::size_t chunk_vox = std::max<std::size_t>((std::size_t{8} << 20) / static_cast<std::size_t>(nbyper), 1);
+  std::vector<unsigned char> buf(chunk_vox * static_cast<std::size_t>(nbyper));
+  std::size_t done = 0;
+  while (done < v.data.size()) {
+    const std::size_t n = std::min(chunk_vox, v.data.size() - done);
+    const auto want = static_cast<unsigned>(n * static_cast<std::size_t>(nbyper));
+    const int got = gzread(gz.get(), buf.data(), want);
+    if (got < 0 || static_cast<unsigned>(got) != want) {
+      int errnum = 0;
+      const char* msg = gzerror(gz.get(), &errnum);
+      return bad(fmt::format("truncated or corrupt image data after {} of {} voxels{}", done,
+                             v.data.size(), errnum != Z_OK && errnum != Z_ERRNO ? std::string(" (") + msg + ")" : ""));
+    }
+    convert_any(nim->datatype, buf.data(), n, swap, v.data.data() + done);
+    done += n;
+    if (opt.progress) opt.progress(static_cast<double>(done) / static_cast<double>(v.data.size()));
+  }
+  // scl_slope = 0 means "no scaling" in the NIfTI standard.
+  const double slope = nim->scl_slope;
+  const double inter = std::isfinite(nim->scl_inter) ? nim->scl_inter : 0.0;
+  if (std::isfinite(slope) && slope != 0.0 && (slope != 1.0 || inter != 0.0)) {
+    for (float& x : v.data) x = static_cast<float>(x * slope + inter);
+  }
+  v.update_range();
+  return v;
+}
+
+}  // namespace spatia::iso
