@@ -81,6 +81,19 @@ if(NOT SPATIA_CUDA STREQUAL "OFF")
 endif()
 message(STATUS "spatia: CUDA backends ${SPATIA_HAVE_CUDA}")
 
+# iso: nifticlib. Debian's packaged CMake config (NIFTI) is broken, so its libraries are
+# linked directly.
+if(SPATIA_BUILD_ISO)
+  find_path(SPATIA_NIFTI_INCLUDE nifti2_io.h PATH_SUFFIXES nifti)
+  find_library(SPATIA_NIFTI2_LIB nifti2)
+  find_library(SPATIA_ZNZ_LIB znz)
+  find_package(ZLIB)
+  if(NOT SPATIA_NIFTI_INCLUDE OR NOT SPATIA_NIFTI2_LIB OR NOT SPATIA_ZNZ_LIB OR NOT ZLIB_FOUND)
+    message(FATAL_ERROR "iso needs libnifti2-dev and zlib1g-dev (run tools/install-deps), or "
+                        "configure with -DSPATIA_BUILD_ISO=OFF")
+  endif()
+endif()
+
 add_subdirectory(src)
 if(SPATIA_BUILD_VIEWER AND NOT SPATIA_BUILD_CLI)
   message(STATUS "spatia: the viewer is part of the spatia command; SPATIA_BUILD_CLI=OFF turns it off")

@@ -23,7 +23,7 @@ if has build; then
     nproc
   } > "$out/machine.txt" 2>&1
   cmake -S . -B $b -G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_ARCHITECTURES=90 \
-    -DSPATIA_CUDA=ON -DSPATIA_BUILD_BENCH=OFF -DSPATIA_BUILD_VIEWER=OFF -DSPATIA_GTEST_SOURCE_DIR="$deps/googletest" \
+    -DSPATIA_CUDA=ON -DSPATIA_BUILD_BENCH=OFF -DSPATIA_BUILD_VIEWER=OFF -DSPATIA_BUILD_ISO=OFF -DSPATIA_GTEST_SOURCE_DIR="$deps/googletest" \
     -DCMAKE_INCLUDE_PATH="$deps/include" > "$out/build.log" 2>&1 &&
     cmake --build $b -j"$(nproc)" >> "$out/build.log" 2>&1 || { tail -40 "$out/build.log"; exit 1; }
   echo "build ok"

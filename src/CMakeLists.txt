@@ -39,16 +39,8 @@ target_include_directories(spatia_scenes PUBLIC ${PROJECT_SOURCE_DIR}/scenes)
 target_link_libraries(spatia_scenes PUBLIC spatia_particles PRIVATE fmt::fmt spatia_warnings)
 
 # ---- iso -------------------------------------------------------------------------------------
-# nifticlib: Debian's packaged CMake config (NIFTI) is broken, so link its libraries directly.
+# (nifticlib and zlib are found at the top level.)
 if(SPATIA_BUILD_ISO)
-  find_path(SPATIA_NIFTI_INCLUDE nifti2_io.h PATH_SUFFIXES nifti)
-  find_library(SPATIA_NIFTI2_LIB nifti2)
-  find_library(SPATIA_ZNZ_LIB znz)
-  find_package(ZLIB)
-  if(NOT SPATIA_NIFTI_INCLUDE OR NOT SPATIA_NIFTI2_LIB OR NOT SPATIA_ZNZ_LIB OR NOT ZLIB_FOUND)
-    message(FATAL_ERROR "iso needs libnifti2-dev and zlib1g-dev (run tools/install-deps), or "
-                        "configure with -DSPATIA_BUILD_ISO=OFF")
-  endif()
   add_library(spatia_iso
     iso/nifti.cpp
     iso/marching_cubes.cpp

@@ -47,6 +47,13 @@ if(SPATIA_BUILD_VIEWER)
   add_dependencies(test_viewer spatia)
 endif()
 
+if(SPATIA_BUILD_ISO)
+  spatia_test(test_iso iso/test_iso.cpp)
+  target_link_libraries(test_iso PRIVATE spatia_iso ZLIB::ZLIB)
+  target_include_directories(test_iso PRIVATE ${SPATIA_NIFTI_INCLUDE})
+  target_compile_definitions(test_iso PRIVATE SPATIA_TEST_TMP="${CMAKE_BINARY_DIR}/test_tmp")
+endif()
+
 # The fuzz target's entry point, replayed on its corpus with the normal compiler.
 add_executable(fuzz_csv_replay ${PROJECT_SOURCE_DIR}/fuzz/csv_fuzz.cpp ${PROJECT_SOURCE_DIR}/fuzz/replay_main.cpp)
 target_link_libraries(fuzz_csv_replay PRIVATE spatia_particles spatia_warnings)

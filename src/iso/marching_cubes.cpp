@@ -410,6 +410,14 @@ void for_rows(std::size_t rows, ThreadPool& pool, const std::function<void(doubl
 
 }  // namespace
 
+namespace detail {
+int case_table_fallbacks() {
+  (void)case_table();
+  return CaseTable::unsolved();
+}
+std::size_t case_triangle_count(int config) { return case_table().tris[static_cast<std::size_t>(config & 255)].size(); }
+}  // namespace detail
+
 Result<float> level_from_normalized(const Volume& v, double level255) {
   if (!(level255 >= 0.0 && level255 <= 255.0)) {
     return invalid_input(fmt::format("normalised level {} must be in 0..255", level255));

@@ -123,6 +123,42 @@ bool gzip_isize(const std::string& path, std::uint64_t& isize) {
   return ok;
 }
 
+// The raw header's version (1 or 2) and dimensions, read here because nifticlib quietly
+// turns dimensions of 0 into 1. Returns false when the file does not start like NIfTI.
+bool raw_header(const std::string& path, int& version, std::int64_t dim[8]) {
+  std::unique_ptr<gzFile_s, GzDeleter> gz(gzopen(path.c_str(), "rb"));
+  if (!gz) return false;
+  unsigned char h[540];
+  const int got = gzread(gz.get(), h, sizeof h);
+  if (got < 348) return false;
+  std::int32_t size;
+  std::memcpy(&size, h, 4);
+  bool swap = false;
+  if (size != 348 && size != 540) {
+    size = static_cast<std::int32_t>(__builtin_bswap32(static_cast<std::uint32_t>(size)));
+    swap = true;
+  }
+  if (size == 348) {
+    version = 1;
+    for (int i = 0; i < 8; ++i) {
+      std::int16_t d;
+      std::memcpy(&d, h + 40 + 2 * i, 2);
+      dim[i] = swap ? static_cast<std::int16_t>(__builtin_bswap16(static_cast<std::uint16_t>(d))) : d;
+    }
+    return true;
+  }
+  if (size == 540 && got >= 540) {
+    version = 2;
+    for (int i = 0; i < 8; ++i) {
+      std::int64_t d;
+      std::memcpy(&d, h + 16 + 8 * i, 8);
+      dim[i] = swap ? static_cast<std::int64_t>(__builtin_bswap64(static_cast<std::uint64_t>(d))) : d;
+    }
+    return true;
+  }
+  return false;
+}
+
 }  // namespace
 
 Result<Volume> load_nifti(const std::string& path, const LoadOptions& opt) {
@@ -138,13 +174,17 @@ Result<Volume> load_nifti(const std::string& path, const LoadOptions& opt) {
                "stream, or truncated header)");
   }
   Volume v;
-  v.nifti_version = nim->nifti_type >= NIFTI_FTYPE_NIFTI2_1 ? 2 : 1;
-  // Dimensions: dim[0] in 1..7; each used dimension >= 1; missing spatial ones are 1.
-  const int64_t ndim = nim->dim[0];
+  std::int64_t raw[8];
+  if (!raw_header(path, v.nifti_version, raw)) {
+    return bad("not a readable NIfTI-1/NIfTI-2 file (header size is neither 348 nor 540)");
+  }
+  // Dimensions as the file has them: dim[0] in 1..7; each used dimension >= 1; missing
+  // spatial ones are 1.
+  const int64_t ndim = raw[0];
   if (ndim < 1 || ndim > 7) return bad(fmt::format("dim[0] = {} (must be 1..7)", ndim));
   int64_t d[8];
   for (int i = 1; i <= 7; ++i) {
-    d[i] = i <= ndim ? nim->dim[i] : 1;
+    d[i] = i <= ndim ? raw[i] : 1;
     if (d[i] < 1) return bad(fmt::format("dim[{}] = {} (dimensions must be >= 1)", i, d[i]));
     if (d[i] > (int64_t{1} << 31)) return bad(fmt::format("dim[{}] = {} is too large", i, d[i]));
   }

@@ -33,4 +33,12 @@ Result<float> level_from_normalized(const Volume& v, double level255);
 /// value range, where the mesh would be empty. The result does not depend on pool's size.
 Result<Mesh> extract_isosurface(const Volume& v, const ExtractOptions& opt, ThreadPool& pool);
 
+namespace detail {
+/// Loops of the case table that found no triangulation free of in-face diagonals (and
+/// fell back to a fan): 0 is the claim the tests check.
+int case_table_fallbacks();
+/// Triangles of one of the 256 corner configurations (bit c set: corner c inside).
+std::size_t case_triangle_count(int config);
+}  // namespace detail
+
 }  // namespace spatia::iso
