@@ -33,6 +33,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <bit>
 #include <cstdint>
 #include <functional>
 #include <mutex>
@@ -393,6 +394,184 @@ struct Extractor {
   }
 };
 
+// ---- the fast path: inside flags as bit planes ---------------------------------------------
+// One bit per voxel, 64 to a word, one run of words per row. Crossing edges of a row are
+// then XORs of bit rows (x: a row against itself shifted by one; y and z: against the next
+// row), counted with popcount; a cube can only hold surface where one of its four rows
+// differs, which skips empty space a word at a time. Vertex indices are row bases plus
+// popcounts of the crossings before them. The arithmetic per vertex and triangle is the
+// reference's (Extractor::make_vertex, the same case table), so the meshes are identical.
+struct BitPlanes {
+  int words = 0;
+  int nx = 0, ny = 0, nz = 0;
+  std::vector<std::uint64_t> bits;  // rows * words
+  const std::uint64_t* row(int j, int k) const {
+    return bits.data() + (static_cast<std::size_t>(k) * static_cast<std::size_t>(ny) + static_cast<std::size_t>(j)) *
+                             static_cast<std::size_t>(words);
+  }
+};
+
+inline bool bit(const std::uint64_t* r, int i) { return (r[i >> 6] >> (i & 63)) & 1u; }
+// Word w of the row shifted down by one voxel (bit i = voxel i + 1).
+inline std::uint64_t shr1(const std::uint64_t* r, int w, int words) {
+  return (r[w] >> 1) | (w + 1 < words ? r[w + 1] << 63 : 0);
+}
+inline std::uint64_t low_mask(int b) { return b == 0 ? 0 : (~std::uint64_t{0} >> (64 - b)); }
+
+struct FastRows {
+  const Extractor& ex;
+  const BitPlanes& bp;
+  std::uint64_t last_x_mask;  // valid x-edge bits of the last word (voxels i < nx - 1)
+
+  FastRows(const Extractor& e, const BitPlanes& b) : ex(e), bp(b) {
+    const int valid = (b.nx - 1) - 64 * (b.words - 1);  // x-edges in the last word
+    last_x_mask = valid <= 0 ? 0 : low_mask(valid);
+  }
+
+  std::uint64_t xmask(const std::uint64_t* r, int w) const {
+    const std::uint64_t m = r[w] ^ shr1(r, w, bp.words);
+    if (w + 1 < bp.words) return m;
+    return m & last_x_mask;
+  }
+  // Crossings in word w of row (j, k): along x, y (to j+1), z (to k+1).
+  std::uint64_t ymask(int j, int k, int w) const { return j + 1 < bp.ny ? bp.row(j, k)[w] ^ bp.row(j + 1, k)[w] : 0; }
+  std::uint64_t zmask(int j, int k, int w) const { return k + 1 < bp.nz ? bp.row(j, k)[w] ^ bp.row(j, k + 1)[w] : 0; }
+
+  // Cubes of cube row (j, k) that are neither all inside nor all outside, in word w.
+  std::uint64_t active(const std::uint64_t* r00, const std::uint64_t* r10, const std::uint64_t* r01,
+                       const std::uint64_t* r11, int w) const {
+    // Bit i: a corner at i (d) or at i + 1 (d_next) differs from corner 0, or the two
+    // corners of row (j, k) differ.
+    const std::uint64_t d = (r00[w] ^ r10[w]) | (r00[w] ^ r01[w]) | (r00[w] ^ r11[w]);
+    const std::uint64_t d_next = (shr1(r00, w, bp.words) ^ shr1(r10, w, bp.words)) |
+                                 (shr1(r00, w, bp.words) ^ shr1(r01, w, bp.words)) |
+                                 (shr1(r00, w, bp.words) ^ shr1(r11, w, bp.words));
+    std::uint64_t a = d | d_next | (r00[w] ^ shr1(r00, w, bp.words));
+    return w + 1 < bp.words ? a : a & last_x_mask;  // cubes i < nx - 1
+  }
+
+  void count_row(int j, int k, RowCounts& rc) const {
+    const std::size_t r = static_cast<std::size_t>(k) * static_cast<std::size_t>(bp.ny) + static_cast<std::size_t>(j);
+    const std::uint64_t* r00 = bp.row(j, k);
+    std::uint32_t cx = 0, cy = 0, cz = 0, t = 0;
+    for (int w = 0; w < bp.words; ++w) {
+      cx += static_cast<std::uint32_t>(std::popcount(xmask(r00, w)));
+      cy += static_cast<std::uint32_t>(std::popcount(ymask(j, k, w)));
+      cz += static_cast<std::uint32_t>(std::popcount(zmask(j, k, w)));
+    }
+    if (j + 1 < bp.ny && k + 1 < bp.nz) {
+      const std::uint64_t *r10 = bp.row(j + 1, k), *r01 = bp.row(j, k + 1), *r11 = bp.row(j + 1, k + 1);
+      const auto& counts = tri_counts();
+      for (int w = 0; w < bp.words; ++w) {
+        for (std::uint64_t a = active(r00, r10, r01, r11, w); a; a &= a - 1) {
+          const int i = 64 * w + std::countr_zero(a);
+          t += counts[static_cast<std::size_t>(config(r00, r10, r01, r11, i))];
+        }
+      }
+    }
+    rc.cx[r] = cx;
+    rc.cy[r] = cy;
+    rc.cz[r] = cz;
+    rc.tris[r] = t;
+  }
+
+  static int config(const std::uint64_t* r00, const std::uint64_t* r10, const std::uint64_t* r01,
+                    const std::uint64_t* r11, int i) {
+    return bit(r00, i) | bit(r00, i + 1) << 1 | bit(r10, i) << 2 | bit(r10, i + 1) << 3 | bit(r01, i) << 4 |
+           bit(r01, i + 1) << 5 | bit(r11, i) << 6 | bit(r11, i + 1) << 7;
+  }
+
+  static const std::array<std::uint8_t, 256>& tri_counts() {
+    static const std::array<std::uint8_t, 256> c = [] {
+      std::array<std::uint8_t, 256> a{};
+      for (int k = 0; k < 256; ++k) a[static_cast<std::size_t>(k)] = static_cast<std::uint8_t>(case_table().tris[static_cast<std::size_t>(k)].size());
+      return a;
+    }();
+    return c;
+  }
+
+  // Per-word prefix counts of a crossing mask, for rank().
+  template <class Mask>
+  static void prefix(int words, Mask mask, std::uint32_t* pre) {
+    std::uint32_t s = 0;
+    for (int w = 0; w < words; ++w) {
+      pre[w] = s;
+      s += static_cast<std::uint32_t>(std::popcount(mask(w)));
+    }
+  }
+  template <class Mask>
+  static std::uint32_t rank(Mask mask, const std::uint32_t* pre, int i) {
+    return pre[i >> 6] + static_cast<std::uint32_t>(std::popcount(mask(i >> 6) & low_mask(i & 63)));
+  }
+
+  void emit_row(int j, int k, const std::vector<std::uint64_t>& base_x, const std::vector<std::uint64_t>& tri_base,
+                const RowCounts& rc, Mesh& m) const {
+    const int ny = bp.ny, nz = bp.nz, words = bp.words;
+    const auto row = [&](int jj, int kk) {
+      return static_cast<std::size_t>(kk) * static_cast<std::size_t>(ny) + static_cast<std::size_t>(jj);
+    };
+    const std::size_t r = row(j, k);
+    const std::uint64_t* r00 = bp.row(j, k);
+    std::uint64_t vx = base_x[r], vy = vx + rc.cx[r], vz = vy + rc.cy[r];
+    for (int w = 0; w < words; ++w)
+      for (std::uint64_t a = xmask(r00, w); a; a &= a - 1, ++vx)
+        ex.make_vertex(64 * w + std::countr_zero(a), j, k, 0, m.positions[vx], m.normals[vx]);
+    for (int w = 0; w < words; ++w)
+      for (std::uint64_t a = ymask(j, k, w); a; a &= a - 1, ++vy)
+        ex.make_vertex(64 * w + std::countr_zero(a), j, k, 1, m.positions[vy], m.normals[vy]);
+    for (int w = 0; w < words; ++w)
+      for (std::uint64_t a = zmask(j, k, w); a; a &= a - 1, ++vz)
+        ex.make_vertex(64 * w + std::countr_zero(a), j, k, 2, m.positions[vz], m.normals[vz]);
+    if (j + 1 >= ny || k + 1 >= nz) return;
+    const std::uint64_t *r10 = bp.row(j + 1, k), *r01 = bp.row(j, k + 1), *r11 = bp.row(j + 1, k + 1);
+    // The eight rows of edges this cube row touches, their masks, bases and prefixes.
+    const std::uint64_t* xr[4] = {r00, r10, r01, r11};  // x-edges at (dy, dz) = e
+    std::uint64_t xb[4], yb[2], zb[2];
+    for (int dz = 0; dz < 2; ++dz)
+      for (int dy = 0; dy < 2; ++dy) xb[dy + 2 * dz] = base_x[row(j + dy, k + dz)];
+    for (int dz = 0; dz < 2; ++dz) {
+      const std::size_t rr = row(j, k + dz);
+      yb[dz] = base_x[rr] + rc.cx[rr];
+    }
+    for (int dy = 0; dy < 2; ++dy) {
+      const std::size_t rr = row(j + dy, k);
+      zb[dy] = base_x[rr] + rc.cx[rr] + rc.cy[rr];
+    }
+    std::vector<std::uint32_t> pre(static_cast<std::size_t>(8 * words));
+    auto xm = [&](int e) { return [&, e](int w) { return xmask(xr[e], w); }; };
+    auto ym = [&](int dz) { return [&, dz](int w) { return ymask(j, k + dz, w); }; };
+    auto zm = [&](int dy) { return [&, dy](int w) { return zmask(j + dy, k, w); }; };
+    for (int e = 0; e < 4; ++e) prefix(words, xm(e), &pre[static_cast<std::size_t>(e * words)]);
+    for (int d = 0; d < 2; ++d) prefix(words, ym(d), &pre[static_cast<std::size_t>((4 + d) * words)]);
+    for (int d = 0; d < 2; ++d) prefix(words, zm(d), &pre[static_cast<std::size_t>((6 + d) * words)]);
+    const auto& table = case_table();
+    std::uint64_t t_out = tri_base[r];
+    for (int w = 0; w < words; ++w) {
+      for (std::uint64_t a = active(r00, r10, r01, r11, w); a; a &= a - 1) {
+        const int i = 64 * w + std::countr_zero(a);
+        const auto& tris = table.tris[static_cast<std::size_t>(config(r00, r10, r01, r11, i))];
+        if (tris.empty()) continue;
+        std::uint32_t idx[12];
+        for (int e = 0; e < 4; ++e)
+          idx[e] = static_cast<std::uint32_t>(xb[e] + rank(xm(e), &pre[static_cast<std::size_t>(e * words)], i));
+        for (int e = 4; e < 8; ++e) {
+          const int dx = (e - 4) & 1, dz = (e - 4) >> 1;
+          idx[e] = static_cast<std::uint32_t>(yb[dz] + rank(ym(dz), &pre[static_cast<std::size_t>((4 + dz) * words)], i + dx));
+        }
+        for (int e = 8; e < 12; ++e) {
+          const int dx = (e - 8) & 1, dy = (e - 8) >> 1;
+          idx[e] = static_cast<std::uint32_t>(zb[dy] + rank(zm(dy), &pre[static_cast<std::size_t>((6 + dy) * words)], i + dx));
+        }
+        for (const auto& t : tris) {
+          auto& out = m.triangles[t_out++];
+          out = {idx[t[0]], idx[t[1]], idx[t[2]]};
+          if (ex.flip) std::swap(out[1], out[2]);
+        }
+      }
+    }
+  }
+};
+
 // Runs fn(row) for rows [0, rows) on the pool, in batches so that progress can be reported
 // from the calling thread between them.
 template <class F>
@@ -428,7 +607,11 @@ Result<float> level_from_normalized(const Volume& v, double level255) {
   return static_cast<float>(level255 / 255.0 * v.max_value);
 }
 
-Result<Mesh> extract_isosurface(const Volume& v, const ExtractOptions& opt, ThreadPool& pool) {
+namespace {
+Status extract(const Volume& v, const ExtractOptions& opt, ThreadPool& pool, bool reference, Mesh& m) {
+  m.positions.clear();
+  m.normals.clear();
+  m.triangles.clear();
   if (v.nx < 1 || v.ny < 1 || v.nz < 1 || v.data.size() != v.voxels()) {
     return invalid_input("volume: dimensions and data do not agree");
   }
@@ -447,9 +630,34 @@ Result<Mesh> extract_isosurface(const Volume& v, const ExtractOptions& opt, Thre
   rc.cy.resize(rows);
   rc.cz.resize(rows);
   rc.tris.resize(rows);
-  (void)case_table();  // built once, before the threads need it
-  for_rows(rows, pool, opt.progress, 0.0, 0.4, [&](std::size_t r) {
-    ex.count_row(static_cast<int>(r % static_cast<std::size_t>(v.ny)), static_cast<int>(r / static_cast<std::size_t>(v.ny)), rc);
+  (void)FastRows::tri_counts();  // built once (with the case table), before the threads need them
+  BitPlanes bp;
+  bp.nx = v.nx;
+  bp.ny = v.ny;
+  bp.nz = v.nz;
+  bp.words = (v.nx + 63) / 64;
+  if (!reference) {
+    bp.bits.assign(rows * static_cast<std::size_t>(bp.words), 0);
+    for_rows(rows, pool, {}, 0.0, 0.0, [&](std::size_t r) {
+      std::uint64_t* out = bp.bits.data() + r * static_cast<std::size_t>(bp.words);
+      const float* in = v.data.data() + r * static_cast<std::size_t>(v.nx);
+      for (int i = 0; i < v.nx; ++i)
+        out[i >> 6] |= static_cast<std::uint64_t>(is_inside(in[i], opt.level)) << (i & 63);
+    });
+  }
+  const FastRows fast(ex, bp);
+  auto jk = [&](std::size_t r, int& j, int& k) {
+    j = static_cast<int>(r % static_cast<std::size_t>(v.ny));
+    k = static_cast<int>(r / static_cast<std::size_t>(v.ny));
+  };
+  for_rows(rows, pool, opt.progress, 0.0, 0.3, [&](std::size_t r) {
+    int j, k;
+    jk(r, j, k);
+    if (reference) {
+      ex.count_row(j, k, rc);
+    } else {
+      fast.count_row(j, k, rc);
+    }
   });
   std::vector<std::uint64_t> base(rows), tri_base(rows);
   std::uint64_t nv = 0, nt = 0;
@@ -462,13 +670,17 @@ Result<Mesh> extract_isosurface(const Volume& v, const ExtractOptions& opt, Thre
   if (nv > 0xffffffffull) {
     return Error{ErrorCode::resource, fmt::format("the surface has {} vertices, more than 32-bit indices hold", nv)};
   }
-  Mesh m;
   m.positions.resize(nv);
   m.normals.resize(nv);
   m.triangles.resize(nt);
-  for_rows(rows, pool, opt.progress, 0.4, 1.0, [&](std::size_t r) {
-    ex.emit_row(static_cast<int>(r % static_cast<std::size_t>(v.ny)), static_cast<int>(r / static_cast<std::size_t>(v.ny)),
-                base, tri_base, rc, m);
+  for_rows(rows, pool, opt.progress, 0.3, 1.0, [&](std::size_t r) {
+    int j, k;
+    jk(r, j, k);
+    if (reference) {
+      ex.emit_row(j, k, base, tri_base, rc, m);
+    } else {
+      fast.emit_row(j, k, base, tri_base, rc, m);
+    }
   });
   // Where the gradient vanishes (flat plateaus), take the normal from the faces around.
   std::vector<std::array<double, 3>> acc;
@@ -491,7 +703,26 @@ Result<Mesh> extract_isosurface(const Volume& v, const ExtractOptions& opt, Thre
     const double len = std::sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2]);
     if (len > 0) m.normals[i] = {static_cast<float>(s[0] / len), static_cast<float>(s[1] / len), static_cast<float>(s[2] / len)};
   }
+  return {};
+}
+}  // namespace
+
+Status extract_isosurface(const Volume& v, const ExtractOptions& opt, ThreadPool& pool, Mesh& out) {
+  return extract(v, opt, pool, false, out);
+}
+
+Result<Mesh> extract_isosurface(const Volume& v, const ExtractOptions& opt, ThreadPool& pool) {
+  Mesh m;
+  if (Status s = extract(v, opt, pool, false, m); !s) return s.error();
   return m;
 }
+
+namespace detail {
+Result<Mesh> extract_isosurface_reference(const Volume& v, const ExtractOptions& opt, ThreadPool& pool) {
+  Mesh m;
+  if (Status s = extract(v, opt, pool, true, m); !s) return s.error();
+  return m;
+}
+}  // namespace detail
 
 }  // namespace spatia::iso

@@ -252,7 +252,7 @@ Result<Mesh> read_stl(std::string_view b, const std::string& name) {
 
 Result<Mesh> read_obj(std::string_view b, const std::string& name) {
   Mesh m;
-  std::vector<std::array<float, 3>> vn;
+  PodVector<std::array<float, 3>> vn;
   std::vector<std::uint32_t> normal_of;  // per position, from the faces' v//vn
   std::istringstream in{std::string(b)};
   std::string line;

@@ -167,6 +167,32 @@ TEST(Iso, noise_at_levels_equal_to_voxel_values_is_closed_and_manifold) {
   }
 }
 
+// The bit-plane fast path against the scalar reference: identical meshes on random volumes
+// of awkward sizes (rows of 1, 63, 64, 65 and 130 voxels), with and without interpolation.
+TEST(Iso, fast_path_reproduces_the_reference_exactly) {
+  int seed = 0;
+  for (int nx : {1, 2, 63, 64, 65, 130}) {
+    for (int ny : {1, 5}) {
+      scenes::Rng rng(static_cast<std::uint64_t>(++seed));
+      const Volume v = make_volume(nx, ny + 1, 4, [&](int, int, int) { return rng.uniform() < 0.4 ? rng.uniform() * 3 : 0.0; });
+      if (!(v.max_value > v.min_value)) continue;
+      for (bool interp : {true, false}) {
+        ThreadPool pool(3);
+        ExtractOptions o;
+        o.level = 0.7f * v.max_value;
+        o.interpolate = interp;
+        o.voxel_coords = true;
+        auto fast = extract_isosurface(v, o, pool);
+        auto ref = detail::extract_isosurface_reference(v, o, pool);
+        ASSERT_TRUE(fast.ok() && ref.ok());
+        EXPECT_EQ(fast->positions, ref->positions) << nx << "x" << ny;
+        EXPECT_EQ(fast->normals, ref->normals) << nx << "x" << ny;
+        EXPECT_EQ(fast->triangles, ref->triangles) << nx << "x" << ny;
+      }
+    }
+  }
+}
+
 TEST(Iso, nan_voxels_are_outside) {
   Volume v = sphere(8.0, 20);
   v.data[(10u * 20u + 10u) * 20u + 10u] = std::nanf("");  // voxel (10,10,10), inside the ball

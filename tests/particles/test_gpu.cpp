@@ -74,8 +74,12 @@ TEST(Gpu, device_is_reported) {
 TEST(Gpu, naive_gpu_reproduces_cpu_naive_bit_for_bit) {
   SKIP_WITHOUT_GPU();
   for (std::uint64_t seed : {1u, 2u}) {
-    World cpu = make(def_for(Backend::naive));
-    World gpu = make(def_for(Backend::naive_gpu));
+    WorldDef dc = def_for(Backend::naive);
+    dc.grid_cols = dc.grid_rows = 0;  // r = 0.01 does not fit the study's 300x300 cells
+    WorldDef dg = dc;
+    dg.backend = Backend::naive_gpu;
+    World cpu = make(dc);
+    World gpu = make(dg);
     fill_random(cpu, 1500, 0.01f, seed, 0.5f);
     fill_random(gpu, 1500, 0.01f, seed, 0.5f);
     ThreadPool pool(2);

@@ -5,14 +5,43 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <memory>
+#include <new>
+#include <type_traits>
+#include <utility>
 #include <vector>
 
 namespace spatia {
 
+/// An allocator whose resize() leaves new elements default-initialised (uninitialised for
+/// plain data): mesh producers fill every element they size, so zeroing them first would
+/// only cost a pass over the memory.
+template <class T>
+struct DefaultInitAllocator : std::allocator<T> {
+  template <class U>
+  struct rebind {
+    using other = DefaultInitAllocator<U>;
+  };
+  DefaultInitAllocator() = default;
+  template <class U>
+  DefaultInitAllocator(const DefaultInitAllocator<U>&) noexcept {}  // NOLINT
+  template <class U>
+  void construct(U* p) noexcept(std::is_nothrow_default_constructible_v<U>) {
+    ::new (static_cast<void*>(p)) U;
+  }
+  template <class U, class... Args>
+  void construct(U* p, Args&&... args) {
+    ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...);
+  }
+};
+
+template <class T>
+using PodVector = std::vector<T, DefaultInitAllocator<T>>;
+
 struct Mesh {
-  std::vector<std::array<float, 3>> positions;
-  std::vector<std::array<float, 3>> normals;  // unit length, one per position (may be empty)
-  std::vector<std::array<std::uint32_t, 3>> triangles;  // counter-clockwise seen from outside
+  PodVector<std::array<float, 3>> positions;
+  PodVector<std::array<float, 3>> normals;  // unit length, one per position (may be empty)
+  PodVector<std::array<std::uint32_t, 3>> triangles;  // counter-clockwise seen from outside
   std::size_t heap_bytes() const {
     return positions.capacity() * sizeof(positions[0]) + normals.capacity() * sizeof(normals[0]) +
            triangles.capacity() * sizeof(triangles[0]);

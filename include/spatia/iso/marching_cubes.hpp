@@ -32,6 +32,9 @@ Result<float> level_from_normalized(const Volume& v, double level255);
 /// Extracts the isosurface. Fails (invalid_input) when the level lies outside the volume's
 /// value range, where the mesh would be empty. The result does not depend on pool's size.
 Result<Mesh> extract_isosurface(const Volume& v, const ExtractOptions& opt, ThreadPool& pool);
+/// The same into `out`, reusing its memory: repeated extractions (a threshold slider) then
+/// allocate nothing once the mesh has been as large before. On failure `out` is emptied.
+Status extract_isosurface(const Volume& v, const ExtractOptions& opt, ThreadPool& pool, Mesh& out);
 
 namespace detail {
 /// Loops of the case table that found no triangulation free of in-face diagonals (and
@@ -39,6 +42,9 @@ namespace detail {
 int case_table_fallbacks();
 /// Triangles of one of the 256 corner configurations (bit c set: corner c inside).
 std::size_t case_triangle_count(int config);
+/// The plain scalar extraction (every cube, every edge tested from the floats) that the
+/// bit-plane fast path must reproduce exactly; for tests.
+Result<Mesh> extract_isosurface_reference(const Volume& v, const ExtractOptions& opt, ThreadPool& pool);
 }  // namespace detail
 
 }  // namespace spatia::iso
