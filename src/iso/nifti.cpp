@@ -5,6 +5,7 @@
 // and loading can report progress.
 #include <fmt/format.h>
 #include <nifti2_io.h>
+#include <sys/mman.h>
 #include <zlib.h>
 
 #include <algorithm>
@@ -266,7 +267,16 @@ Result<Volume> load_nifti(const std::string& path, const LoadOptions& opt) {
   v.nx = static_cast<int>(d[1]);
   v.ny = static_cast<int>(d[2]);
   v.nz = static_cast<int>(d[3]);
-  v.data.resize(v.voxels());
+  v.data.resize(v.voxels());  // not zero-filled: every voxel is written below
+  // Large volumes: ask for transparent huge pages, so that filling them takes a few hundred
+  // page faults rather than tens of thousands (where the kernel allows it; a hint only).
+  {
+    const std::uintptr_t page = std::uintptr_t{2} << 20;
+    const auto b = reinterpret_cast<std::uintptr_t>(v.data.data());
+    const std::uintptr_t lo = (b + page - 1) & ~(page - 1);
+    const std::uintptr_t hi = (b + v.data.size() * sizeof(float)) & ~(page - 1);
+    if (hi > lo) (void)madvise(reinterpret_cast<void*>(lo), hi - lo, MADV_HUGEPAGE);
+  }
   const bool swap = nim->byteorder != nifti_short_order();
   const std::size_t chunk_vox = std::max<std::size_t>((std::size_t{8} << 20) / static_cast<std::size_t>(nbyper), 1);
   std::vector<unsigned char> buf(chunk_vox * static_cast<std::size_t>(nbyper));

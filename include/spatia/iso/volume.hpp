@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "spatia/core/error.hpp"
+#include "spatia/core/mesh.hpp"  // PodVector
 
 namespace spatia::iso {
 
@@ -18,7 +19,7 @@ struct Volume {
   int nx = 0, ny = 0, nz = 0;  // voxels along i, j, k
   /// Values in the file's units (scl_slope/scl_inter applied), i fastest, then j, then k.
   /// NaN voxels are kept (the surface treats them as outside).
-  std::vector<float> data;
+  PodVector<float> data;
   /// Voxel size in mm (pixdim 1..3).
   std::array<double, 3> spacing{1.0, 1.0, 1.0};
   /// Row-major 4x4 from voxel (i, j, k, 1) to scanner millimetres.
