@@ -137,7 +137,7 @@ TEST(Iso, interpolation_off_puts_vertices_at_edge_midpoints) {
   EXPECT_TRUE(mesh_stats(m).closed());
 }
 
-TEST(Iso, same_mesh_for_any_thread_count) {
+TEST(Iso, same_mesh_for_any_number_of_threads) {
   const Volume v = torus(12.0, 5.0, 40, 16);
   const Mesh a = extract(v, 0.0f, true, 1);
   for (int t : {2, 3, 8}) {
