@@ -20,3 +20,7 @@ target_link_libraries(spatia_viewer PUBLIC spatia_particles spatia_scenes spatia
   PkgConfig::EPOXY PkgConfig::STB glfw fmt::fmt CLI11::CLI11 nlohmann_json::nlohmann_json
   PRIVATE spatia_warnings)
 target_compile_definitions(spatia_viewer PUBLIC SPATIA_HAVE_VIEWER)
+if(SPATIA_BUILD_ISO)
+  target_sources(spatia_viewer PRIVATE scenes/iso_scene.cpp)
+  target_link_libraries(spatia_viewer PUBLIC spatia_iso)
+endif()

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <stb_image.h>
 
+#include <filesystem>
 #include <nlohmann/json.hpp>
 #include <string>
 
@@ -92,6 +93,26 @@ TEST(Viewer, backend_switch_while_running_keeps_every_particle) {
     EXPECT_EQ(j.value("non_finite", -1), 0);
     EXPECT_EQ(j.value("outside", -1), 0);
   }
+}
+
+TEST(Viewer, iso_scene_draws_the_lit_surface_of_a_real_volume) {
+  const std::string ch2 = "/usr/share/mricron/templates/ch2.nii.gz";
+  if (!fs::exists(ch2)) GTEST_SKIP() << "mricron-data is not installed";
+  const std::string png = std::string(SPATIA_TEST_TMP) + "/viewer_iso." + std::to_string(getpid()) + ".png";
+  Outcome o = run_with(kXvfb, "view iso " + ch2 + " --level 100 --frames 3 --screenshot " + png);
+  ASSERT_EQ(o.code, 0) << o.err;
+  const nlohmann::json j = summary(o);
+  EXPECT_GT(j.value("triangles", 0), 100000) << o.out;
+  const Image im = load(png);
+  ASSERT_EQ(im.w, 1280);
+  // The head fills the middle of the view, lit (light grey-beige); the corners stay dark.
+  auto lit = [](int r, int g, int b) { return r > 90 && g > 80 && b > 60; };
+  EXPECT_GT(fraction(im, 540, 260, 740, 460, lit), 0.8) << "centre";
+  EXPECT_LT(fraction(im, 1000, 100, 1270, 300, lit), 0.01) << "corner";
+  // A file that is not a volume: a clear error, exit 2.
+  Outcome bad = run_with(kXvfb, "view iso /etc/hostname --frames 2");
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_NE(bad.err.find("/etc/hostname"), std::string::npos) << bad.err;
 }
 
 TEST(Viewer, no_display_is_a_clear_error) {
