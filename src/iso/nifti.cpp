@@ -20,22 +20,62 @@
 
 namespace spatia::iso {
 
-void Volume::update_range() {
-  float lo = std::numeric_limits<float>::infinity();
-  float hi = -lo;
-  std::size_t nans = 0;
-  for (float v : data) {
-    if (!std::isfinite(v)) {
-      ++nans;
-      continue;
+namespace {
+
+// Minimum, maximum and count of non-finite values, branch-free so that it vectorises.
+struct RangeAccumulator {
+  static constexpr float kInf = std::numeric_limits<float>::infinity();
+  float lo = kInf, hi = -kInf;
+  std::size_t n = 0, bad = 0;
+  void add(const float* p, std::size_t count) {
+    // Eight independent lanes (the loop vectorises); finiteness from the exponent bits.
+    float l[8], h[8];
+    std::uint32_t b[8] = {};
+    for (int k = 0; k < 8; ++k) l[k] = lo, h[k] = hi;
+    std::size_t i = 0;
+    for (; i + 8 <= count; i += 8) {
+      for (int k = 0; k < 8; ++k) {
+        const float v = p[i + static_cast<std::size_t>(k)];
+        std::uint32_t bits;
+        std::memcpy(&bits, &v, 4);
+        const bool finite = (bits & 0x7f800000u) != 0x7f800000u;
+        const float a = finite ? v : kInf;
+        const float c = finite ? v : -kInf;
+        l[k] = a < l[k] ? a : l[k];
+        h[k] = c > h[k] ? c : h[k];
+        b[k] += finite ? 0u : 1u;
+      }
     }
-    lo = std::min(lo, v);
-    hi = std::max(hi, v);
+    for (; i < count; ++i) {
+      const float v = p[i];
+      if (std::isfinite(v)) {
+        l[0] = std::min(l[0], v);
+        h[0] = std::max(h[0], v);
+      } else {
+        ++b[0];
+      }
+    }
+    for (int k = 0; k < 8; ++k) {
+      lo = std::min(lo, l[k]);
+      hi = std::max(hi, h[k]);
+      bad += b[k];
+    }
+    n += count;
   }
-  nan_count = nans;
-  if (nans == data.size()) lo = hi = 0.0f;
-  min_value = lo;
-  max_value = hi;
+  void store(Volume& v) const {
+    v.nan_count = bad;
+    v.min_value = bad == n ? 0.0f : lo;
+    v.max_value = bad == n ? 0.0f : hi;
+  }
+};
+
+}  // namespace
+
+void Volume::update_range() {
+  RangeAccumulator r;
+  for (std::size_t i = 0; i < data.size(); i += std::size_t{1} << 30)
+    r.add(data.data() + i, std::min(data.size() - i, std::size_t{1} << 30));
+  r.store(*this);
 }
 
 namespace {
@@ -279,7 +319,13 @@ Result<Volume> load_nifti(const std::string& path, const LoadOptions& opt) {
   }
   const bool swap = nim->byteorder != nifti_short_order();
   const std::size_t chunk_vox = std::max<std::size_t>((std::size_t{8} << 20) / static_cast<std::size_t>(nbyper), 1);
-  std::vector<unsigned char> buf(chunk_vox * static_cast<std::size_t>(nbyper));
+  PodVector<unsigned char> buf(chunk_vox * static_cast<std::size_t>(nbyper));
+  // scl_slope = 0 means "no scaling" in the NIfTI standard.
+  const double slope = nim->scl_slope;
+  const double inter = std::isfinite(nim->scl_inter) ? nim->scl_inter : 0.0;
+  const bool scale = std::isfinite(slope) && slope != 0.0 && (slope != 1.0 || inter != 0.0);
+  // Converted, scaled and measured a chunk at a time, while it is in cache.
+  RangeAccumulator range;
   std::size_t done = 0;
   while (done < v.data.size()) {
     const std::size_t n = std::min(chunk_vox, v.data.size() - done);
@@ -291,17 +337,15 @@ Result<Volume> load_nifti(const std::string& path, const LoadOptions& opt) {
       return bad(fmt::format("truncated or corrupt image data after {} of {} voxels{}", done,
                              v.data.size(), errnum != Z_OK && errnum != Z_ERRNO ? std::string(" (") + msg + ")" : ""));
     }
-    convert_any(nim->datatype, buf.data(), n, swap, v.data.data() + done);
+    float* out = v.data.data() + done;
+    convert_any(nim->datatype, buf.data(), n, swap, out);
+    if (scale)
+      for (std::size_t i = 0; i < n; ++i) out[i] = static_cast<float>(out[i] * slope + inter);
+    range.add(out, n);
     done += n;
     if (opt.progress) opt.progress(static_cast<double>(done) / static_cast<double>(v.data.size()));
   }
-  // scl_slope = 0 means "no scaling" in the NIfTI standard.
-  const double slope = nim->scl_slope;
-  const double inter = std::isfinite(nim->scl_inter) ? nim->scl_inter : 0.0;
-  if (std::isfinite(slope) && slope != 0.0 && (slope != 1.0 || inter != 0.0)) {
-    for (float& x : v.data) x = static_cast<float>(x * slope + inter);
-  }
-  v.update_range();
+  range.store(v);
   return v;
 }
 
