@@ -28,6 +28,8 @@
 // mesh.
 #include "spatia/iso/marching_cubes.hpp"
 
+#include <sys/mman.h>
+
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -224,6 +226,29 @@ struct RowCounts {
   std::vector<std::uint32_t> cx, cy, cz, tris;  // crossings per row by edge axis; triangles per cube row
 };
 
+// The first vertex index of each edge row that cube row (j, k) touches: x-edges of rows
+// (j + dy, k + dz) at [dy + 2 dz], y-edges of rows (j, k + dz), z-edges of rows (j + dy, k).
+struct EdgeBases {
+  std::uint64_t x[4], y[2], z[2];
+};
+EdgeBases edge_bases(int j, int k, int ny, const std::vector<std::uint64_t>& base_x, const RowCounts& rc) {
+  const auto row = [&](int jj, int kk) {
+    return static_cast<std::size_t>(kk) * static_cast<std::size_t>(ny) + static_cast<std::size_t>(jj);
+  };
+  EdgeBases b{};
+  for (int dz = 0; dz < 2; ++dz)
+    for (int dy = 0; dy < 2; ++dy) b.x[dy + 2 * dz] = base_x[row(j + dy, k + dz)];
+  for (int dz = 0; dz < 2; ++dz) {
+    const std::size_t rr = row(j, k + dz);
+    b.y[dz] = base_x[rr] + rc.cx[rr];
+  }
+  for (int dy = 0; dy < 2; ++dy) {
+    const std::size_t rr = row(j + dy, k);
+    b.z[dy] = base_x[rr] + rc.cx[rr] + rc.cy[rr];
+  }
+  return b;
+}
+
 struct Extractor {
   const Volume& v;
   const ExtractOptions& opt;
@@ -350,18 +375,9 @@ struct Extractor {
     }
     if (j + 1 >= ny || k + 1 >= nz) return;
     // Running counts of crossings before i on the rows the cube row touches.
-    std::uint64_t xb[4], yb[2], zb[2];  // bases
+    const EdgeBases eb = edge_bases(j, k, ny, base_x, rc);
+    const std::uint64_t *xb = eb.x, *yb = eb.y, *zb = eb.z;
     std::uint64_t xc[4] = {}, yc[2] = {}, zc[2] = {};
-    for (int dz = 0; dz < 2; ++dz)
-      for (int dy = 0; dy < 2; ++dy) xb[dy + 2 * dz] = base_x[row(j + dy, k + dz)];
-    for (int dz = 0; dz < 2; ++dz) {
-      const std::size_t rr = row(j, k + dz);
-      yb[dz] = base_x[rr] + rc.cx[rr];
-    }
-    for (int dy = 0; dy < 2; ++dy) {
-      const std::size_t rr = row(j + dy, k);
-      zb[dy] = base_x[rr] + rc.cx[rr] + rc.cy[rr];
-    }
     const auto& table = case_table();
     std::uint64_t t_out = tri_base[r];
     for (int i = 0; i + 1 < nx; ++i) {
@@ -450,7 +466,7 @@ struct FastRows {
     return w + 1 < bp.words ? a : a & last_x_mask;  // cubes i < nx - 1
   }
 
-  void count_row(int j, int k, RowCounts& rc) const {
+  [[gnu::always_inline]] inline void count_row(int j, int k, RowCounts& rc) const {
     const std::size_t r = static_cast<std::size_t>(k) * static_cast<std::size_t>(bp.ny) + static_cast<std::size_t>(j);
     const std::uint64_t* r00 = bp.row(j, k);
     std::uint32_t cx = 0, cy = 0, cz = 0, t = 0;
@@ -504,7 +520,7 @@ struct FastRows {
     return pre[i >> 6] + static_cast<std::uint32_t>(std::popcount(mask(i >> 6) & low_mask(i & 63)));
   }
 
-  void emit_row(int j, int k, const std::vector<std::uint64_t>& base_x, const std::vector<std::uint64_t>& tri_base,
+  [[gnu::always_inline]] inline void emit_row(int j, int k, const std::vector<std::uint64_t>& base_x, const std::vector<std::uint64_t>& tri_base,
                 const RowCounts& rc, Mesh& m) const {
     const int ny = bp.ny, nz = bp.nz, words = bp.words;
     const auto row = [&](int jj, int kk) {
@@ -526,17 +542,8 @@ struct FastRows {
     const std::uint64_t *r10 = bp.row(j + 1, k), *r01 = bp.row(j, k + 1), *r11 = bp.row(j + 1, k + 1);
     // The eight rows of edges this cube row touches, their masks, bases and prefixes.
     const std::uint64_t* xr[4] = {r00, r10, r01, r11};  // x-edges at (dy, dz) = e
-    std::uint64_t xb[4], yb[2], zb[2];
-    for (int dz = 0; dz < 2; ++dz)
-      for (int dy = 0; dy < 2; ++dy) xb[dy + 2 * dz] = base_x[row(j + dy, k + dz)];
-    for (int dz = 0; dz < 2; ++dz) {
-      const std::size_t rr = row(j, k + dz);
-      yb[dz] = base_x[rr] + rc.cx[rr];
-    }
-    for (int dy = 0; dy < 2; ++dy) {
-      const std::size_t rr = row(j + dy, k);
-      zb[dy] = base_x[rr] + rc.cx[rr] + rc.cy[rr];
-    }
+    const EdgeBases eb = edge_bases(j, k, ny, base_x, rc);
+    const std::uint64_t *xb = eb.x, *yb = eb.y, *zb = eb.z;
     std::vector<std::uint32_t> pre(static_cast<std::size_t>(8 * words));
     auto xm = [&](int e) { return [&, e](int w) { return xmask(xr[e], w); }; };
     auto ym = [&](int dz) { return [&, dz](int w) { return ymask(j, k + dz, w); }; };
@@ -572,12 +579,49 @@ struct FastRows {
   }
 };
 
+// The fast path again, compiled for CPUs with the POPCNT instruction (every x86-64 since
+// about 2008, but not Debian's baseline): the row functions are inlined into these, so
+// their popcounts become one instruction instead of a libgcc call. Chosen at run time.
+#if defined(__x86_64__) && !defined(__clang__)
+#define SPATIA_POPCNT_TARGET __attribute__((target("popcnt")))
+#else
+#define SPATIA_POPCNT_TARGET
+#endif
+SPATIA_POPCNT_TARGET void count_row_popcnt(const FastRows& f, int j, int k, RowCounts& rc) { f.count_row(j, k, rc); }
+SPATIA_POPCNT_TARGET void emit_row_popcnt(const FastRows& f, int j, int k, const std::vector<std::uint64_t>& base_x,
+                                          const std::vector<std::uint64_t>& tri_base, const RowCounts& rc, Mesh& m) {
+  f.emit_row(j, k, base_x, tri_base, rc, m);
+}
+void count_row_plain(const FastRows& f, int j, int k, RowCounts& rc) { f.count_row(j, k, rc); }
+void emit_row_plain(const FastRows& f, int j, int k, const std::vector<std::uint64_t>& base_x,
+                    const std::vector<std::uint64_t>& tri_base, const RowCounts& rc, Mesh& m) {
+  f.emit_row(j, k, base_x, tri_base, rc, m);
+}
+bool cpu_has_popcnt() {
+#if defined(__x86_64__) && !defined(__clang__)
+  static const bool has = __builtin_cpu_supports("popcnt");
+  return has;
+#else
+  return false;
+#endif
+}
+
+// Asks for transparent huge pages over [p, p + bytes) (a hint: a mesh of tens of MB then
+// costs a few hundred page faults to fill rather than tens of thousands).
+void huge_pages(void* p, std::size_t bytes) {
+  const std::uintptr_t page = std::uintptr_t{2} << 20;
+  const auto b = reinterpret_cast<std::uintptr_t>(p);
+  const std::uintptr_t lo = (b + page - 1) & ~(page - 1);
+  const std::uintptr_t hi = (b + bytes) & ~(page - 1);
+  if (hi > lo) (void)madvise(reinterpret_cast<void*>(lo), hi - lo, MADV_HUGEPAGE);
+}
+
 // Runs fn(row) for rows [0, rows) on the pool, in batches so that progress can be reported
 // from the calling thread between them.
 template <class F>
 void for_rows(std::size_t rows, ThreadPool& pool, const std::function<void(double)>& progress, double p0,
               double p1, F&& fn) {
-  const std::size_t batch = std::max<std::size_t>(rows / 50, 256);
+  const std::size_t batch = std::max<std::size_t>(rows / 10, 256);
   for (std::size_t b = 0; b < rows; b += batch) {
     const std::size_t e = std::min(rows, b + batch);
     pool.parallel_for(e - b, 16, [&](std::size_t s, std::size_t t, std::size_t) {
@@ -646,6 +690,7 @@ Status extract(const Volume& v, const ExtractOptions& opt, ThreadPool& pool, boo
     });
   }
   const FastRows fast(ex, bp);
+  const bool popcnt = cpu_has_popcnt();
   auto jk = [&](std::size_t r, int& j, int& k) {
     j = static_cast<int>(r % static_cast<std::size_t>(v.ny));
     k = static_cast<int>(r / static_cast<std::size_t>(v.ny));
@@ -656,7 +701,7 @@ Status extract(const Volume& v, const ExtractOptions& opt, ThreadPool& pool, boo
     if (reference) {
       ex.count_row(j, k, rc);
     } else {
-      fast.count_row(j, k, rc);
+      (popcnt ? count_row_popcnt : count_row_plain)(fast, j, k, rc);
     }
   });
   std::vector<std::uint64_t> base(rows), tri_base(rows);
@@ -673,13 +718,16 @@ Status extract(const Volume& v, const ExtractOptions& opt, ThreadPool& pool, boo
   m.positions.resize(nv);
   m.normals.resize(nv);
   m.triangles.resize(nt);
+  huge_pages(m.positions.data(), nv * sizeof(m.positions[0]));
+  huge_pages(m.normals.data(), nv * sizeof(m.normals[0]));
+  huge_pages(m.triangles.data(), nt * sizeof(m.triangles[0]));
   for_rows(rows, pool, opt.progress, 0.3, 1.0, [&](std::size_t r) {
     int j, k;
     jk(r, j, k);
     if (reference) {
       ex.emit_row(j, k, base, tri_base, rc, m);
     } else {
-      fast.emit_row(j, k, base, tri_base, rc, m);
+      (popcnt ? emit_row_popcnt : emit_row_plain)(fast, j, k, base, tri_base, rc, m);
     }
   });
   // Where the gradient vanishes (flat plateaus), take the normal from the faces around.
