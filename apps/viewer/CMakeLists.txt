@@ -9,7 +9,11 @@ add_library(spatia_imgui_backends OBJECT
   ${SPATIA_IMGUI_BACKENDS}/imgui_impl_glfw.cpp
   ${SPATIA_IMGUI_BACKENDS}/imgui_impl_opengl3.cpp)
 target_include_directories(spatia_imgui_backends PUBLIC /usr/include/imgui/backends)
-target_link_libraries(spatia_imgui_backends PUBLIC PkgConfig::IMGUI glfw)
+target_link_libraries(spatia_imgui_backends PUBLIC PkgConfig::IMGUI glfw PkgConfig::EPOXY)
+# GL entry points from libepoxy, as for the rest of the viewer, instead of the small loader
+# ImGui 1.86 bundles (UBSan reports an out-of-bounds index in it).
+target_compile_definitions(spatia_imgui_backends PRIVATE IMGUI_IMPL_OPENGL_LOADER_CUSTOM)
+target_compile_options(spatia_imgui_backends PRIVATE -include epoxy/gl.h)
 
 add_library(spatia_viewer OBJECT
   viewer.cpp
