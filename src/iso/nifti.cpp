@@ -242,7 +242,8 @@ Result<Volume> load_nifti(const std::string& path, const LoadOptions& opt) {
   double nvol = 1;
   for (int i = 4; i <= 7; ++i) nvol *= static_cast<double>(d[i]);
   if (vox3 * 4.0 > static_cast<double>(opt.max_bytes)) {
-    return Error{ErrorCode::resource,
+    // A header's claim, checked before allocating: bad input (exit 2), not a failed job.
+    return Error{ErrorCode::invalid_input,
                  fmt::format("{}: {}x{}x{} voxels need {:.1f} GiB as float, more than the {:.1f} GiB allowed",
                              path, d[1], d[2], d[3], vox3 * 4.0 / (1 << 30),
                              static_cast<double>(opt.max_bytes) / (1 << 30))};

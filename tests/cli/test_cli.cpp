@@ -139,3 +139,56 @@ TEST(Cli, bench_json_prints_one_object_per_run) {
 }
 
 }  // namespace
+
+#ifdef SPATIA_TEST_ISO
+namespace {
+
+const char* kCh2 = "/usr/share/mricron/templates/ch2.nii.gz";
+
+TEST(CliIso, info_and_extraction_on_a_real_volume) {
+  if (!fs::exists(kCh2)) GTEST_SKIP() << "mricron-data is not installed";
+  Outcome info = run(std::string("iso info ") + kCh2 + " --json");
+  ASSERT_EQ(info.code, 0) << info.err;
+  const auto ji = nlohmann::json::parse(info.out);
+  EXPECT_EQ(ji["dims"], nlohmann::json::parse("[181,217,181]"));
+  EXPECT_EQ(ji["affine_source"], "sform");
+  EXPECT_EQ(ji["histogram"].size(), 16u);
+  const std::string out = write("ch2.stl", "");
+  Outcome r = run(std::string("iso ") + kCh2 + " --level 100 --normalized -o " + out + " --json");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  const auto tris = j["triangles"].get<std::uint64_t>();
+  EXPECT_GT(tris, 100000u);
+  EXPECT_EQ(j["non_manifold_edges"], 0);
+  EXPECT_EQ(j["degenerate_triangles"], 0);
+  EXPECT_GT(j["area"].get<double>(), 0.0);
+  EXPECT_EQ(fs::file_size(out), 84 + 50 * tris);  // binary STL
+  EXPECT_FALSE(fs::exists(out + ".tmp"));
+}
+
+TEST(CliIso, bad_input_exits_2_naming_the_file) {
+  Outcome missing = run("iso /nonexistent/volume.nii --level 1 -o x.stl");
+  EXPECT_EQ(missing.code, 2);
+  EXPECT_THAT(missing.err, HasSubstr("/nonexistent/volume.nii"));
+  EXPECT_EQ(run("iso").code, 2);
+  const std::string junk = write("junk.nii", std::string(500, 'j'));
+  Outcome bad = run("iso " + junk + " --level 1 -o " + write("j.stl", ""));
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_THAT(bad.err, HasSubstr(junk));
+  if (!fs::exists(kCh2)) GTEST_SKIP() << "mricron-data is not installed";
+  Outcome range = run(std::string("iso ") + kCh2 + " --level 9999 -o " + write("r.stl", ""));
+  EXPECT_EQ(range.code, 2);
+  EXPECT_THAT(range.err, HasSubstr("outside the volume's range"));
+  EXPECT_EQ(run(std::string("iso ") + kCh2 + " -o x.stl").code, 2);  // no --level
+  EXPECT_EQ(run(std::string("iso ") + kCh2 + " --level 50 -o x.stl --format dxf").code, 2);
+  // The input is never the output.
+  const std::string copy = write("copy.nii.gz", "");
+  fs::copy_file(kCh2, copy, fs::copy_options::overwrite_existing);
+  Outcome same = run("iso " + copy + " --level 50 -o " + copy);
+  EXPECT_EQ(same.code, 2);
+  EXPECT_THAT(same.err, HasSubstr("overwrite the input"));
+  EXPECT_TRUE(fs::file_size(copy) == fs::file_size(kCh2));
+}
+
+}  // namespace
+#endif
