@@ -89,6 +89,7 @@ void on_scroll(GLFWwindow* w, double, double dy) {
 
 void draw_shell_ui(Shell& s, double fps) {
   if (ImGui::BeginMainMenuBar()) {
+    s.scene->menu();  // the scene's own (File, ...) first, as desktop programs have them
     if (ImGui::BeginMenu("Scene")) {
       for (const SceneEntry& e : scene_registry()) {
         if (ImGui::MenuItem(e.name.c_str(), nullptr, e.name == s.scene_name)) s.pending_scene = e.name;

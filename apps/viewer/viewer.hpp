@@ -41,6 +41,8 @@ class Scene {
   virtual void frame(const FrameInfo& f) = 0;
   /// The scene's ImGui controls (drawn inside the shell's scene panel).
   virtual void panel() = 0;
+  /// The scene's own menus in the main menu bar (ImGui::BeginMenu ... EndMenu), if any.
+  virtual void menu() {}
   /// Lines for the F1 help overlay: the scene's keys and mouse actions.
   virtual std::vector<std::string> help() const { return {}; }
   /// Key press (GLFW key code), when ImGui does not want the keyboard.

@@ -366,6 +366,28 @@ TEST(Nifti, applies_scaling_picks_a_volume_and_prefers_sform) {
   EXPECT_DOUBLE_EQ(q->affine[0], 0.5);
 }
 
+TEST(Nifti, picks_a_volume_of_a_5d_file) {
+  // dims 2x2x2, 3 time points, 2 components: 6 volumes, volume v filled with v.
+  std::vector<float> vals(8 * 6);
+  for (std::size_t i = 0; i < vals.size(); ++i) vals[i] = static_cast<float>(i / 8);
+  nifti_1_header h = header1(2, 2, 2, 3, DT_FLOAT32, 32);
+  h.dim[0] = 5;
+  h.dim[5] = 2;
+  const std::string path = tmp("5d.nii");
+  write_nii(path, h, bytes_of(vals, false), false);
+  for (int k : {0, 4, 5}) {
+    LoadOptions lo;
+    lo.volume = k;
+    auto v = load_nifti(path, lo);
+    ASSERT_TRUE(v.ok()) << v.error().message;
+    EXPECT_EQ(v->volumes, 6);
+    EXPECT_EQ(v->data[7], static_cast<float>(k));
+  }
+  LoadOptions lo;
+  lo.volume = 6;
+  EXPECT_FALSE(load_nifti(path, lo).ok());
+}
+
 TEST(Nifti, reads_hdr_img_pairs_and_nifti2) {
   const int n = 3;
   std::vector<float> vals(27);

@@ -109,6 +109,10 @@ TEST(Viewer, iso_scene_draws_the_lit_surface_of_a_real_volume) {
   auto lit = [](int r, int g, int b) { return r > 90 && g > 80 && b > 60; };
   EXPECT_GT(fraction(im, 540, 260, 740, 460, lit), 0.8) << "centre";
   EXPECT_LT(fraction(im, 1000, 100, 1270, 300, lit), 0.01) << "corner";
+  // File -> Open lists the directory's volumes (and sub-directories).
+  Outcome browse = run_with(kXvfb, "view iso --browse /usr/share/mricron/templates --frames 2");
+  ASSERT_EQ(browse.code, 0) << browse.err;
+  EXPECT_GE(summary(browse).value("browser_entries", 0), 10) << browse.out;
   // A file that is not a volume: a clear error, exit 2.
   Outcome bad = run_with(kXvfb, "view iso /etc/hostname --frames 2");
   EXPECT_EQ(bad.code, 2);

@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <glm/glm.hpp>
 #include <glm/gtc/matrix_transform.hpp>
@@ -56,6 +57,7 @@ class IsoScene final : public Scene {
     cmd.add_option("--level", level255_, "Threshold on the study's 0..255 scale (by the maximum)")
         ->capture_default_str();
     cmd.add_flag("--no-interp", no_interp_, "Vertices at edge midpoints");
+    cmd.add_option("--browse", browse_dir_, "Start with File -> Open showing this directory");
   }
 
   Status init() override {
@@ -68,7 +70,14 @@ class IsoScene final : public Scene {
     ebo_ = make_buffer();
     interpolate_ = !no_interp_;
     std::snprintf(path_edit_, sizeof path_edit_, "%s", path_.c_str());
-    if (!path_.empty()) return open(path_);  // a bad file on the command line is an error
+    if (!path_.empty()) {
+      if (Status s = open(path_); !s) return s;  // a bad file on the command line is an error
+    }
+    if (!browse_dir_.empty()) {
+      dir_ = browse_dir_;
+      list_dir();
+      show_browser_ = true;
+    }
     return {};
   }
 
@@ -90,12 +99,21 @@ class IsoScene final : public Scene {
     glDisable(GL_DEPTH_TEST);
   }
 
+  void menu() override {
+    if (ImGui::BeginMenu("File")) {
+      if (ImGui::MenuItem("Open...")) open_browser();
+      if (ImGui::MenuItem("Write STL", "O", false, !mesh_.triangles.empty())) report(write_stl());
+      ImGui::EndMenu();
+    }
+  }
+
   void panel() override {
+    browser();
     ImGui::InputText("file", path_edit_, sizeof path_edit_);
     ImGui::SameLine();
     if (ImGui::Button("Open")) report(open(path_edit_));
     if (!vol_) {
-      ImGui::TextWrapped("File -> Open: type the path of a .nii, .nii.gz or .hdr volume.");
+      ImGui::TextWrapped("File -> Open... picks a .nii, .nii.gz or .hdr volume (or type its path above).");
     } else {
       ImGui::Text("%d x %d x %d voxels, %s, values %g .. %g", vol_->nx, vol_->ny, vol_->nz, vol_->datatype.c_str(),
                   vol_->min_value, vol_->max_value);
@@ -159,11 +177,70 @@ class IsoScene final : public Scene {
             {"interpolate", interpolate_},
             {"triangles", mesh_.triangles.size()},
             {"vertices", mesh_.positions.size()},
+            {"browser_entries", show_browser_ ? entries_.size() : 0},
             {"message", message_}};
   }
 
  private:
   void report(const Status& s) { message_ = s ? message_ : s.error().message; }
+
+  // ---- File -> Open: a small browser over directories and NIfTI files ----
+  void open_browser() {
+    std::error_code ec;
+    dir_ = path_.empty() ? std::filesystem::current_path(ec) : std::filesystem::absolute(path_, ec).parent_path();
+    if (ec || dir_.empty()) dir_ = "/";
+    list_dir();
+    show_browser_ = true;
+  }
+
+  void list_dir() {
+    entries_.clear();
+    std::error_code ec;
+    for (auto it = std::filesystem::directory_iterator(dir_, std::filesystem::directory_options::skip_permission_denied, ec);
+         !ec && it != std::filesystem::directory_iterator() && entries_.size() < 5000; it.increment(ec)) {
+      const auto& e = *it;
+      const std::string name = e.path().filename().string();
+      const bool is_dir = e.is_directory(ec);
+      auto ends = [&](const char* x) {
+        const std::size_t n = std::strlen(x);
+        return name.size() >= n && name.compare(name.size() - n, n, x) == 0;
+      };
+      if (is_dir || ends(".nii") || ends(".nii.gz") || ends(".hdr")) entries_.push_back({name, is_dir});
+    }
+    std::sort(entries_.begin(), entries_.end(), [](const Entry& a, const Entry& b) {
+      return a.dir != b.dir ? a.dir : a.name < b.name;
+    });
+  }
+
+  void browser() {
+    if (!show_browser_) return;
+    ImGui::SetNextWindowSize(ImVec2(520, 420), ImGuiCond_FirstUseEver);
+    if (ImGui::Begin("Open a NIfTI volume", &show_browser_)) {
+      ImGui::TextWrapped("%s", dir_.string().c_str());
+      if (ImGui::Button("..")) {
+        dir_ = dir_.parent_path();
+        list_dir();
+      }
+      ImGui::BeginChild("entries");
+      for (const Entry& e : entries_) {
+        const std::string label = e.dir ? "[" + e.name + "]" : e.name;
+        if (ImGui::Selectable(label.c_str())) {
+          if (e.dir) {
+            dir_ /= e.name;
+            list_dir();
+          } else {
+            const std::string p = (dir_ / e.name).string();
+            std::snprintf(path_edit_, sizeof path_edit_, "%s", p.c_str());
+            report(open(p));
+            show_browser_ = false;
+          }
+          break;  // the list changed
+        }
+      }
+      ImGui::EndChild();
+    }
+    ImGui::End();
+  }
 
   Status open(const std::string& path) {
     auto v = iso::load_nifti(path);
@@ -273,6 +350,14 @@ class IsoScene final : public Scene {
     }
   }
 
+  struct Entry {
+    std::string name;
+    bool dir = false;
+  };
+  bool show_browser_ = false;
+  std::string browse_dir_;
+  std::filesystem::path dir_;
+  std::vector<Entry> entries_;
   std::string path_;
   char path_edit_[1024] = {};
   double level255_ = 100.0;
