@@ -294,16 +294,7 @@ Status report_kernels(const BenchArgs& a, const std::vector<RunResult>& results)
   std::printf("%-6s %-15s %10s %5s %-14s %9s %10s %8s %6s\n", "sweep", "backend", "n", "block",
               "kernel", "ms/frame", "MB/frame", "GB/s", "of_bw");
   for (const RunResult& r : results) {
-    const particles::StepStats& k = r.kernels;
-    double total_s = 0.0, total_b = 0.0;
-    for (int i = 0; i <= k.kernel_count; ++i) {
-      const bool sum_row = i == k.kernel_count;
-      if (sum_row && k.kernel_count == 0) break;
-      const char* name = sum_row ? "all" : k.kernels[i].name;
-      const double sec = sum_row ? total_s : k.kernels[i].seconds;
-      const double bytes = sum_row ? total_b : k.kernels[i].bytes;
-      total_s += sum_row ? 0.0 : sec;
-      total_b += sum_row ? 0.0 : bytes;
+    auto row = [&](const char* name, double sec, double bytes) {
       const double gbps = sec > 0 ? bytes / sec / 1e9 : 0.0;
       const double frac = sec > 0 ? bytes / sec / copy_bps : 0.0;
       std::printf("%-6s %-15s %10zu %5d %-14s %9.3f %10.1f %8.0f %6.2f\n", r.spec.sweep.c_str(),
@@ -312,7 +303,16 @@ Status report_kernels(const BenchArgs& a, const std::vector<RunResult>& results)
       csv += fmt::format("{},{},{},{},{},{:.6g},{:.6g},{:.6g},{:.4f},{:.6g}\n", r.spec.sweep,
                          particles::backend_name(r.spec.backend), r.spec.n, r.spec.block, name,
                          sec * 1e3, bytes, gbps, frac, copy_bps / 1e9);
+    };
+    const particles::StepStats& k = r.kernels;
+    if (k.kernel_count == 0) continue;
+    double total_s = 0.0, total_b = 0.0;
+    for (int i = 0; i < k.kernel_count; ++i) {
+      row(k.kernels[i].name, k.kernels[i].seconds, k.kernels[i].bytes);
+      total_s += k.kernels[i].seconds;
+      total_b += k.kernels[i].bytes;
     }
+    row("all", total_s, total_b);
   }
   if (!csv_path.empty()) {
     if (Status s = write_file_atomic(csv_path, csv); !s) return s;

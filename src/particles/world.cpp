@@ -47,6 +47,12 @@ void resolve_grid(const WorldDef& def, float max_radius, int& cols, int& rows) {
   rows = static_cast<int>(std::clamp(r / scale, 1.0, 1e9));
 }
 
+GridSpec grid_spec(const WorldDef& def, float max_radius) {
+  int cols, rows;
+  resolve_grid(def, max_radius, cols, rows);
+  return GridSpec::make(def.bounds, cols, rows);
+}
+
 Status check_grid(const WorldDef& def, int cols, int rows, float max_radius) {
   if (cols < 0 || rows < 0 || (cols == 0) != (rows == 0)) {
     return invalid_input(
@@ -286,10 +292,7 @@ Status World::run_on_device(int substeps) {
     if (Status s = solver_->upload(p_, on_device_); !s) return s;
     on_device_ = p_.size();
   }
-  int cols, rows;
-  resolve_grid(def_, max_radius_, cols, rows);
-  const GridSpec grid = GridSpec::make(def_.bounds, cols, rows);
-  Status s = solver_->run_substeps(def_, grid, substeps, profiling_, stats_);
+  Status s = solver_->run_substeps(def_, grid_spec(def_, max_radius_), substeps, profiling_, stats_);
   host_stale_ = true;
   return s;
 }
@@ -298,10 +301,7 @@ void World::substep_impl(ThreadPool& pool) {
   Stopwatch sw;
   integrate(pool);
   stats_.integrate_s += sw.seconds();
-  int cols, rows;
-  resolve_grid(def_, max_radius_, cols, rows);
-  const GridSpec grid = GridSpec::make(def_.bounds, cols, rows);
-  solver_->collide(p_, def_, grid, pool, stats_);
+  solver_->collide(p_, def_, grid_spec(def_, max_radius_), pool, stats_);
   sw.reset();
   apply_boundary(pool);
   stats_.boundary_s += sw.seconds();

@@ -458,7 +458,6 @@ class GpuSolverBase : public Solver {
     DevState* from = &state_;
     if (with_id_) {
       // The state is in cell order: put it back in index order first (into spare buffers).
-      if (Status s = spare_for_download(); !s) return s;
       k_unsort<<<blocks_for(n_, 256), 256>>>(static_cast<std::uint32_t>(n_), state_.id.data(),
                                             state_.ptrs(false), spare()->ptrs(false));
       SPATIA_CUDA_LAUNCHED("k_unsort");
@@ -482,7 +481,6 @@ class GpuSolverBase : public Solver {
   virtual std::size_t extra_bytes() const = 0;
   // grid-gpu: a second state of the same capacity.
   virtual DevState* spare() { return nullptr; }
-  virtual Status spare_for_download() { return {}; }
 
   DevState state_;
   std::size_t n_ = 0;    // particles on the device
@@ -735,8 +733,7 @@ class GridGpu final : public GpuSolverBase {
     return alt_.bytes() + key_.bytes() + idx_.bytes() + key_sorted_.bytes() +
            idx_sorted_.bytes() + range_.bytes() + temp_.bytes();
   }
-  Status spare_for_download() override { return {}; }  // alt_ is free between steps
-  DevState* spare() override { return &alt_; }
+  DevState* spare() override { return &alt_; }  // alt_ is free between steps
 
   // CUB's scratch for sorting cap_ pairs on `bits` bits; sized on upload or a grid change.
   Status sort_storage(int bits) {
