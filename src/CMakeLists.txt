@@ -14,6 +14,7 @@ add_library(spatia_particles
   particles/world.cpp
   particles/naive.cpp
   particles/grid.cpp
+  particles/grid_jacobi.cpp
   particles/pairs.cpp
   particles/csv.cpp
   particles/stats.cpp)

@@ -37,6 +37,8 @@
 #include <vector>
 
 #include "contact.hpp"
+#include "grid_cells.hpp"
+#include "grid_jacobi.hpp"
 #include "solver.hpp"
 #include "spatia/core/timer.hpp"
 
@@ -74,6 +76,8 @@ class GridSolver final : public Solver {
     for (int it = 0; it < def.iterations; ++it) {
       if (def.solver == SolverMode::gauss_seidel) {
         gauss_seidel_pass(grid, response, pool);
+      } else if (!def.reference_kernels && jacobi_simd_available()) {
+        jacobi_pass_simd(grid, response, pool);
       } else {
         jacobi_pass(grid, response, pool);
       }
@@ -88,7 +92,7 @@ class GridSolver final : public Solver {
   }
 
   std::size_t heap_bytes() const override {
-    return (key_.capacity() + order_.capacity() + tmp_.capacity() + start_.capacity()) *
+    return (key_.capacity() + order_.capacity() + start_.capacity()) *
                sizeof(std::uint32_t) +
            (sx_.capacity() + sy_.capacity() + sr_.capacity() + jx_.capacity() +
             jy_.capacity()) *
@@ -142,109 +146,63 @@ class GridSolver final : public Solver {
     });
   }
 
+  // Counting sort. start_[c] is first each cell's begin and serves as its write cursor,
+  // which leaves it holding the cell's end; shifting by one cell restores the begins.
   void sort_serial(std::uint32_t cells) {
     const std::size_t n = key_.size();
     for (std::size_t i = 0; i < n; ++i) ++start_[key_[i] + 1];
     for (std::uint32_t c = 0; c < cells; ++c) start_[c + 1] += start_[c];
-    tmp_.assign(start_.begin(), start_.end() - 1);  // write cursors
-    for (std::size_t i = 0; i < n; ++i) order_[tmp_[key_[i]]++] = static_cast<std::uint32_t>(i);
+    for (std::size_t i = 0; i < n; ++i) order_[start_[key_[i]]++] = static_cast<std::uint32_t>(i);
+    std::copy_backward(start_.begin(), start_.end() - 2, start_.end() - 1);
+    start_[0] = 0;
   }
 
   // ---- Gauss-Seidel ------------------------------------------------------------------
-  // Resolves a against the particles [b0, b1). Each b is updated at once; a's pushes are
-  // summed into (sum_x, sum_y) and applied when a's neighbourhood is done, so the
-  // candidates of one particle are independent (no sqrt->div->add chain through a) and
-  // the loop runs at throughput rather than latency.
-  inline void resolve_range(float ax, float ay, float ar, float& sum_x, float& sum_y,
-                            std::uint32_t b0, std::uint32_t b1, float response) {
-    const float ar2 = ar * ar;
-    for (std::uint32_t b = b0; b < b1; ++b) {
-      const float dx = ax - sx_[b];
-      const float dy = ay - sy_[b];
-      const float br = sr_[b];
-      const float br2 = br * br;
-      const float d2 = dx * dx + dy * dy;
-      float fx, fy;
-      if (d2 > 0.0f) [[likely]] {
-        const float s = contact_scale(d2, ar + br, ar2 + br2, response);
-        fx = dx * s;
-        fy = dy * s;
-      } else {
-        // Coincident centres always share a cell, and in sorted order the earlier particle
-        // of a cell has the lower world index.
-        fx = coincident_scale(ar + br, ar2 + br2, response, true);
-        fy = 0.0f;
-      }
-      sum_x += fx * br2;
-      sum_y += fy * br2;
-      sx_[b] -= fx * ar2;
-      sy_[b] -= fy * ar2;
+  // a against b: b is updated at once; a's pushes are summed into (sum_x, sum_y) and
+  // applied when a's neighbourhood is done, so the candidates of one particle are
+  // independent (no sqrt->div->add chain through a) and the loop runs at throughput rather
+  // than latency. A pair apart contributes exactly zero (the factor is 0, not skipped).
+  inline void resolve_pair(float ax, float ay, float ar, float ar2, float& sum_x, float& sum_y,
+                           std::uint32_t a, std::uint32_t b, float response) {
+    const float dx = ax - sx_[b];
+    const float dy = ay - sy_[b];
+    const float br = sr_[b];
+    const float br2 = br * br;
+    const float d2 = dx * dx + dy * dy;
+    float fx, fy;
+    if (d2 > 0.0f) [[likely]] {
+      const float s = contact_scale(d2, ar + br, ar2 + br2, response);
+      fx = dx * s;
+      fy = dy * s;
+    } else {
+      fx = coincident_scale(ar + br, ar2 + br2, response, order_[a] < order_[b]);
+      fy = 0.0f;
     }
+    sum_x += fx * br2;
+    sum_y += fy * br2;
+    sx_[b] -= fx * ar2;
+    sy_[b] -= fy * ar2;
   }
 
-  // One strip, bottom row first. The candidate ranges are worked out once per cell: the
-  // rest of the cell plus the cell to the right, and the three cells above, where a
-  // neighbour in the next or previous strip is a separate range.
+  // The reference pass: every candidate of the half neighbourhood, at its current position.
   void gauss_seidel_strip(const GridSpec& g, int s, float response) {
-    const int ws = g.strip_width(s);
-    const std::uint32_t base = g.strip_base(s);
-    const bool has_left = s > 0;
-    const bool has_right = s + 1 < g.strips;
-    const std::uint32_t left_base = has_left ? g.strip_base(s - 1) : 0;
-    const std::uint32_t right_base = has_right ? g.strip_base(s + 1) : 0;
-    const int right_ws = has_right ? g.strip_width(s + 1) : 0;
-    const std::uint32_t* st = start_.data();
-    for (int cy = 0; cy < g.rows; ++cy) {
-      const std::uint32_t row = base + static_cast<std::uint32_t>(cy * ws);
-      const bool up = cy + 1 < g.rows;
-      const std::uint32_t row_up = row + static_cast<std::uint32_t>(ws);
-      for (int lx = 0; lx < ws; ++lx) {
-        const std::uint32_t id = row + static_cast<std::uint32_t>(lx);
-        const std::uint32_t a_begin = st[id];
-        const std::uint32_t a_end = st[id + 1];
-        if (a_begin == a_end) continue;
-        // Same row: own cell and the right one are contiguous inside the strip.
-        const bool right_inside = lx + 1 < ws;
-        const std::uint32_t same_end = right_inside ? st[id + 2] : a_end;
-        std::uint32_t ext0 = 0, ext1 = 0;  // right neighbour in the next strip, same row
-        if (!right_inside && has_right) {
-          const std::uint32_t rid = right_base + static_cast<std::uint32_t>(cy * right_ws);
-          ext0 = st[rid];
-          ext1 = st[rid + 1];
-        }
-        // Row above, inside the strip, and the corner cells in neighbouring strips.
-        std::uint32_t up0 = 0, up1 = 0, ul0 = 0, ul1 = 0, ur0 = 0, ur1 = 0;
-        if (up) {
-          const int lo = lx > 0 ? lx - 1 : 0;
-          const int hi = lx + 1 < ws ? lx + 1 : ws - 1;
-          up0 = st[row_up + static_cast<std::uint32_t>(lo)];
-          up1 = st[row_up + static_cast<std::uint32_t>(hi) + 1];
-          if (lx == 0 && has_left) {
-            const std::uint32_t lid =
-                left_base + static_cast<std::uint32_t>((cy + 1) * g.strip_w + g.strip_w - 1);
-            ul0 = st[lid];
-            ul1 = st[lid + 1];
-          }
-          if (lx + 1 == ws && has_right) {
-            const std::uint32_t rid = right_base + static_cast<std::uint32_t>((cy + 1) * right_ws);
-            ur0 = st[rid];
-            ur1 = st[rid + 1];
-          }
-        }
-        for (std::uint32_t a = a_begin; a < a_end; ++a) {
-          const float ax = sx_[a];
-          const float ay = sy_[a];
-          const float ar = sr_[a];
-          float sum_x = 0.0f;
-          float sum_y = 0.0f;
-          resolve_range(ax, ay, ar, sum_x, sum_y, a + 1, same_end, response);
-          resolve_range(ax, ay, ar, sum_x, sum_y, ext0, ext1, response);
-          resolve_range(ax, ay, ar, sum_x, sum_y, ul0, ul1, response);
-          resolve_range(ax, ay, ar, sum_x, sum_y, up0, up1, response);
-          resolve_range(ax, ay, ar, sum_x, sum_y, ur0, ur1, response);
-          sx_[a] = ax + sum_x;
-          sy_[a] = ay + sum_y;
-        }
+    HalfCellCursor cells(g, start_.data(), s);
+    HalfCell c;
+    while (cells.next(c)) {
+      for (std::uint32_t a = c.a_begin; a < c.a_end; ++a) {
+        const float ax = sx_[a];
+        const float ay = sy_[a];
+        const float ar = sr_[a];
+        const float ar2 = ar * ar;
+        float sum_x = 0.0f;
+        float sum_y = 0.0f;
+        for (std::uint32_t b = a + 1; b < c.same_end; ++b)
+          resolve_pair(ax, ay, ar, ar2, sum_x, sum_y, a, b, response);
+        for (const auto& r : c.other)
+          for (std::uint32_t b = r[0]; b < r[1]; ++b)
+            resolve_pair(ax, ay, ar, ar2, sum_x, sum_y, a, b, response);
+        sx_[a] = ax + sum_x;
+        sy_[a] = ay + sum_y;
       }
     }
   }
@@ -311,7 +269,55 @@ class GridSolver final : public Solver {
     sy_.swap(jy_);
   }
 
-  std::vector<std::uint32_t> key_, order_, tmp_, start_;
+  // The vector pass: one block per row of a strip. Its candidates are the strip's three
+  // rows around it (contiguous in strip-major order) and the three edge cells on each side
+  // in the neighbouring strips, a superset of every particle's 3x3 cells.
+  void jacobi_pass_simd(const GridSpec& g, float response, ThreadPool& pool) {
+    const std::size_t n = sx_.size();
+    jx_.resize(n);
+    jy_.resize(n);
+    const JacobiView view{sx_.data(), sy_.data(), sr_.data(), order_.data(),
+                          jx_.data(),  jy_.data(), response};
+    const std::uint32_t* st = start_.data();
+    pool.run_chunks(static_cast<std::size_t>(g.strips), [&](std::size_t strip) {
+      const int s = static_cast<int>(strip);
+      const int ws = g.strip_width(s);
+      const std::uint32_t base = g.strip_base(s);
+      const bool has_left = s > 0;
+      const bool has_right = s + 1 < g.strips;
+      const std::uint32_t left_base = has_left ? g.strip_base(s - 1) : 0;
+      const std::uint32_t right_base = has_right ? g.strip_base(s + 1) : 0;
+      const int right_ws = has_right ? g.strip_width(s + 1) : 0;
+      for (int cy = 0; cy < g.rows; ++cy) {
+        const std::uint32_t row = base + static_cast<std::uint32_t>(cy * ws);
+        const std::uint32_t a0 = st[row];
+        const std::uint32_t a1 = st[row + static_cast<std::uint32_t>(ws)];
+        if (a0 == a1) continue;
+        const int y0 = cy > 0 ? cy - 1 : 0;
+        const int y1 = cy + 1 < g.rows ? cy + 1 : cy;
+        SortedSpan spans[7];
+        int count = 0;
+        spans[count++] = {st[base + static_cast<std::uint32_t>(y0 * ws)],
+                          st[base + static_cast<std::uint32_t>((y1 + 1) * ws)]};
+        for (int yy = y0; yy <= y1; ++yy) {
+          if (has_left) {
+            const std::uint32_t id =
+                left_base + static_cast<std::uint32_t>(yy * g.strip_w + g.strip_w - 1);
+            if (st[id] != st[id + 1]) spans[count++] = {st[id], st[id + 1]};
+          }
+          if (has_right) {
+            const std::uint32_t id = right_base + static_cast<std::uint32_t>(yy * right_ws);
+            if (st[id] != st[id + 1]) spans[count++] = {st[id], st[id + 1]};
+          }
+        }
+        jacobi_block_avx512(view, a0, a1, spans, count);
+      }
+    });
+    sx_.swap(jx_);
+    sy_.swap(jy_);
+  }
+
+  std::vector<std::uint32_t> key_, order_, start_;
   std::vector<std::uint32_t> col_base_, col_ws_;
   int tables_rows_ = -1;
   int tables_strip_w_ = -1;

@@ -298,38 +298,42 @@ Status World::run_on_device(int substeps) {
 }
 
 void World::substep_impl(ThreadPool& pool) {
-  Stopwatch sw;
-  integrate(pool);
-  stats_.integrate_s += sw.seconds();
-  solver_->collide(p_, def_, grid_spec(def_, max_radius_), pool, stats_);
-  sw.reset();
-  apply_boundary(pool);
-  stats_.boundary_s += sw.seconds();
+  solver_->substep(p_, def_, grid_spec(def_, max_radius_), pool, stats_);
 }
 
-void World::integrate(ThreadPool& pool) {
-  const SubstepParams sp = make_substep_params(def_);
-  pool.parallel_for(p_.size(), 8192, [&](std::size_t b, std::size_t e, std::size_t) {
-    float* x = p_.x.data();
-    float* y = p_.y.data();
-    float* px = p_.px.data();
-    float* py = p_.py.data();
-    const float* ax = p_.ax.data();
-    const float* ay = p_.ay.data();
+void integrate_all(ParticleArrays& p, const SubstepParams& sp, ThreadPool& pool) {
+  pool.parallel_for(p.size(), 8192, [&](std::size_t b, std::size_t e, std::size_t) {
+    float* x = p.x.data();
+    float* y = p.y.data();
+    float* px = p.px.data();
+    float* py = p.py.data();
+    const float* ax = p.ax.data();
+    const float* ay = p.ay.data();
     for (std::size_t i = b; i < e; ++i) integrate_one(sp, x[i], y[i], px[i], py[i], ax[i], ay[i]);
   });
 }
 
-void World::apply_boundary(ThreadPool& pool) {
-  const SubstepParams sp = make_substep_params(def_);
-  pool.parallel_for(p_.size(), 8192, [&](std::size_t b, std::size_t e, std::size_t) {
-    float* x = p_.x.data();
-    float* y = p_.y.data();
-    float* px = p_.px.data();
-    float* py = p_.py.data();
-    const float* r = p_.r.data();
+void boundary_all(ParticleArrays& p, const SubstepParams& sp, ThreadPool& pool) {
+  pool.parallel_for(p.size(), 8192, [&](std::size_t b, std::size_t e, std::size_t) {
+    float* x = p.x.data();
+    float* y = p.y.data();
+    float* px = p.px.data();
+    float* py = p.py.data();
+    const float* r = p.r.data();
     for (std::size_t i = b; i < e; ++i) boundary_one(sp, x[i], y[i], px[i], py[i], r[i]);
   });
+}
+
+void Solver::substep(ParticleArrays& p, const WorldDef& def, const GridSpec& grid,
+                     ThreadPool& pool, StepStats& stats) {
+  const SubstepParams sp = make_substep_params(def);
+  Stopwatch sw;
+  integrate_all(p, sp, pool);
+  stats.integrate_s += sw.seconds();
+  collide(p, def, grid, pool, stats);
+  sw.reset();
+  boundary_all(p, sp, pool);
+  stats.boundary_s += sw.seconds();
 }
 
 }  // namespace spatia::particles

@@ -157,6 +157,41 @@ TEST(World, grid_jacobi_matches_naive_with_variable_radii_and_duplicates) {
   EXPECT_LT(max_abs_diff(naive, grid), kFewUlps);
 }
 
+// The vector Jacobi kernel (packed windows, and straight from the spans when a block has
+// more than 128 candidates) against the scalar reference: dense cells of small particles
+// under a few large ones (so the cells are large), exact duplicates, variable radii.
+TEST(World, grid_jacobi_vector_kernel_matches_the_scalar_reference) {
+  WorldDef ref_def = collide_only(Backend::grid, SolverMode::jacobi);
+  ref_def.reference_kernels = true;
+  World ref = make(ref_def);
+  World fast = make(collide_only(Backend::grid, SolverMode::jacobi));
+  Rng rng(21);
+  auto add_both = [&](float x, float y, float r) {
+    ASSERT_TRUE(ref.add({x, y}, r).ok());
+    ASSERT_TRUE(fast.add({x, y}, r).ok());
+  };
+  for (int i = 0; i < 4; ++i) add_both(-0.8f + 0.5f * static_cast<float>(i), 0.8f, 0.04f);
+  for (int i = 0; i < 3000; ++i) {
+    const bool dense = i % 3 == 0;  // a third packed into a small square: hundreds a cell
+    const double span = dense ? 0.05 : 0.9;
+    const float x = static_cast<float>(rng.uniform(-span, span));
+    const float y = static_cast<float>(rng.uniform(-span, span));
+    add_both(x, y, static_cast<float>(rng.uniform(0.001, 0.006)));
+    if (i % 250 == 0) add_both(x, y, 0.004f);  // an exact duplicate
+  }
+  const ParticleArrays before = ref.particles();
+  ThreadPool pool(2);
+  // One substep: deep overlaps in the dense square turn rounding differences into larger
+  // ones within a few substeps (chaos, not error), so compare where it is rounding alone.
+  ASSERT_TRUE(ref.substep(pool).ok());
+  ASSERT_TRUE(fast.substep(pool).ok());
+  EXPECT_LT(max_abs_diff(ref, fast), kFewUlps);
+  double moved = 0.0;  // the pushes are real: the dense square spreads out
+  for (std::size_t i = 0; i < before.size(); ++i)
+    moved = std::max(moved, std::abs(static_cast<double>(ref.particles().x[i]) - before.x[i]));
+  EXPECT_GT(moved, 1e-3);
+}
+
 // Pairs far apart from each other: each pair is independent, so Gauss-Seidel (one visit
 // per pair) and Jacobi must agree, and each pair must end exactly touching (response 1).
 TEST(World, gauss_seidel_resolves_every_isolated_pair_once) {

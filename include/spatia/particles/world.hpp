@@ -184,8 +184,6 @@ class World {
   World();
   void substep_impl(ThreadPool& pool);
   Status run_on_device(int substeps);
-  void integrate(ThreadPool& pool);
-  void apply_boundary(ThreadPool& pool);
 
   WorldDef def_;
   // mutable: particles() const may refresh it from a GPU backend's device state.
