@@ -75,6 +75,8 @@ if has bench; then
     --n 10000,100000,1000000,4000000,10000000,16000000 --scale-world --sweep n --kernels
   bench n_cpu --scene seed --backend grid,naive --threads 1,"$t" --n 10000,100000,1000000 \
     --scale-world --sweep n --naive-max-n 30000
+  bench n_cpu_big --scene seed --backend grid --threads "$t" --n 4000000,16000000 \
+    --scale-world --sweep n --warmup 10 --frames 3
   # The headline: the largest N at 60 FPS with 8 substeps.
   bench maxn_gpu --scene seed --backend grid-gpu,grid-gpu-slots,naive-gpu --threads "$t" --sweep maxn
   bench maxn_cpu --scene seed --backend grid,naive --threads "$t" --sweep maxn

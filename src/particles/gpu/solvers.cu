@@ -25,6 +25,7 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <cstring>
 #include <memory>
 #include <vector>
 
@@ -245,19 +246,22 @@ struct StatePtrs {
 };
 
 // Gathers the state into sorted order (dst[k] = src[idx[k]]) and records each cell's range
-// [begin, end) in `range` (cleared to empty beforehand).
+// [begin, end) in `range` (cleared to empty beforehand). Position, radius and index go
+// into one float4 a particle (`pack`), which is what the passes read for every candidate:
+// one 16-byte load instead of four. dst.x and dst.y are left to the last pass to write.
 __global__ void k_reorder(std::uint32_t n, const std::uint32_t* __restrict__ key,
                           const std::uint32_t* __restrict__ idx, StatePtrs src, StatePtrs dst,
-                          uint2* __restrict__ range) {
+                          float4* __restrict__ pack, uint2* __restrict__ range) {
   const std::uint32_t k = blockIdx.x * blockDim.x + threadIdx.x;
   if (k >= n) return;
   const std::uint32_t s = idx[k];
-  dst.x[k] = src.x[s];
-  dst.y[k] = src.y[s];
+  const float r = src.r[s];
+  const std::uint32_t id = src.id[s];
+  pack[k] = make_float4(src.x[s], src.y[s], r, __uint_as_float(id));
   dst.px[k] = src.px[s];
   dst.py[k] = src.py[s];
-  dst.r[k] = src.r[s];
-  dst.id[k] = src.id[s];
+  dst.r[k] = r;
+  dst.id[k] = id;
   if (src.ax) {
     dst.ax[k] = src.ax[s];
     dst.ay[k] = src.ay[s];
@@ -269,17 +273,19 @@ __global__ void k_reorder(std::uint32_t n, const std::uint32_t* __restrict__ key
 
 // One Jacobi pass over the sorted state: particle k against the 3×3 cells around the cell
 // it was sorted into, rows bottom-up, cells left to right (the CPU grid's Jacobi order).
+// A row's three cells are consecutive keys, so their particles are one range: one loop a
+// row. Reads `in`; writes `out` (the next pass's input), or with kLast the state's x, y and,
+// after the boundary, px, py.
 template <bool kLast>
 __global__ void __launch_bounds__(1024) k_grid_pass(SubstepParams sp, DevGrid g, std::uint32_t n,
                             const std::uint32_t* __restrict__ key, const uint2* __restrict__ range,
-                            const std::uint32_t* __restrict__ id, const float* __restrict__ x,
-                            const float* __restrict__ y, const float* __restrict__ r,
+                            const float4* __restrict__ in, float4* __restrict__ out,
                             float* __restrict__ ox, float* __restrict__ oy,
                             float* __restrict__ px, float* __restrict__ py) {
   const std::uint32_t k = blockIdx.x * blockDim.x + threadIdx.x;
   if (k >= n) return;
-  const float xk = x[k], yk = y[k], rk = r[k];
-  const std::uint32_t ik = id[k];
+  const float4 me = in[k];
+  const std::uint32_t ik = __float_as_uint(me.w);
   const std::uint32_t c = key[k];
   const int cx = static_cast<int>(c % static_cast<std::uint32_t>(g.cols));
   const int cy = static_cast<int>(c / static_cast<std::uint32_t>(g.cols));
@@ -287,26 +293,35 @@ __global__ void __launch_bounds__(1024) k_grid_pass(SubstepParams sp, DevGrid g,
   float sx = 0.0f, sy = 0.0f;
   for (int yy = max(cy - 1, 0); yy <= min(cy + 1, g.rows - 1); ++yy) {
     const std::uint32_t row = static_cast<std::uint32_t>(yy) * static_cast<std::uint32_t>(g.cols);
+    std::uint32_t j0 = 0xffffffffu, j1 = 0;
     for (int xx = x0; xx <= x1; ++xx) {
       const uint2 rg = range[row + static_cast<std::uint32_t>(xx)];
-      for (std::uint32_t j = rg.x; j < rg.y; ++j) {
-        if (j == k) continue;
-        float pxa, pya;
-        contact_push_a(xk, yk, rk, x[j], y[j], r[j], sp.response, ik < id[j], pxa, pya);
-        sx += pxa;
-        sy += pya;
+      if (rg.y > rg.x) {
+        j0 = min(j0, rg.x);
+        j1 = max(j1, rg.y);
       }
     }
+    for (std::uint32_t j = j0; j < j1; ++j) {
+      if (j == k) continue;
+      const float4 o = in[j];
+      float pxa, pya;
+      contact_push_a(me.x, me.y, me.z, o.x, o.y, o.z, sp.response, ik < __float_as_uint(o.w),
+                     pxa, pya);
+      sx += pxa;
+      sy += pya;
+    }
   }
-  float nx = xk + sx, ny = yk + sy;
+  float nx = me.x + sx, ny = me.y + sy;
   if (kLast) {
     float pxk = px[k], pyk = py[k];
-    boundary_one(sp, nx, ny, pxk, pyk, rk);
+    boundary_one(sp, nx, ny, pxk, pyk, me.z);
     px[k] = pxk;
     py[k] = pyk;
+    ox[k] = nx;
+    oy[k] = ny;
+  } else {
+    out[k] = make_float4(nx, ny, me.z, me.w);
   }
-  ox[k] = nx;
-  oy[k] = ny;
 }
 
 // dst[id[k]] = src[k]: the sorted state back in index order, for download.
@@ -647,13 +662,17 @@ class GridGpu final : public GpuSolverBase {
   GridGpu() : GpuSolverBase(true) {}
   Backend backend() const override { return Backend::grid_gpu; }
 
+  ~GridGpu() override {
+    drop_graph();
+    if (stream_) cudaStreamDestroy(stream_);
+  }
+
   Status run_substeps(const WorldDef& def, const GridSpec& grid, int count, bool profile,
                       StepStats& st) override {
     if (n_ == 0) return {};
     Stopwatch sw;
     const SubstepParams sp = make_substep_params(def);
     const DevGrid g = dev_grid(grid);
-    const auto n = static_cast<std::uint32_t>(n_);
     const std::size_t cells = grid.cells();
     if (cells > range_.capacity()) {  // at a grid change only
       DeviceBuffer<uint2> fresh;
@@ -663,74 +682,135 @@ class GridGpu final : public GpuSolverBase {
     int bits = 1;
     while (bits < 32 && (std::size_t{1} << bits) < cells) ++bits;
     if (Status s = sort_storage(bits); !s) return s;
-    const int bs = def.gpu_block_size;
-    const unsigned nb = grid_blocks(n_, bs);
-    for (int s = 0; s < count; ++s) {
-      prof_.begin(profile, 0);
-      k_integrate_key<<<nb, bs>>>(sp, g, n, state_.x.data(), state_.y.data(), state_.px.data(),
-                                  state_.py.data(), forces_ ? state_.ax.data() : nullptr,
-                                  forces_ ? state_.ay.data() : nullptr, key_.data(), idx_.data());
-      SPATIA_CUDA_LAUNCHED("k_integrate_key");
-      prof_.end(profile);
-      prof_.begin(profile, 1);
-      std::size_t temp_bytes = temp_.capacity();
-      SPATIA_CUDA_TRY(cub::DeviceRadixSort::SortPairs(temp_.data(), temp_bytes, key_.data(),
-                                                      key_sorted_.data(), idx_.data(),
-                                                      idx_sorted_.data(), n_, 0, bits));
-      prof_.end(profile);
-      prof_.begin(profile, 2);
-      SPATIA_CUDA_TRY(cudaMemsetAsync(range_.data(), 0, cells * sizeof(uint2)));
-      k_reorder<<<nb, bs>>>(n, key_sorted_.data(), idx_sorted_.data(), state_.ptrs(forces_),
-                            alt_.ptrs(forces_), range_.data());
-      SPATIA_CUDA_LAUNCHED("k_reorder");
-      swap_states();
-      prof_.end(profile);
-      prof_.begin(profile, 3);
-      float* in_x = state_.x.data();
-      float* in_y = state_.y.data();
-      float* out_x = alt_.x.data();  // alt_ is free until the next reorder
-      float* out_y = alt_.y.data();
-      for (int it = 0; it < def.iterations; ++it) {
-        const bool last = it + 1 == def.iterations;
-        auto kernel = last ? k_grid_pass<true> : k_grid_pass<false>;
-        kernel<<<nb, bs>>>(sp, g, n, key_sorted_.data(), range_.data(), state_.id.data(), in_x,
-                           in_y, state_.r.data(), out_x, out_y, state_.px.data(),
-                           state_.py.data());
-        SPATIA_CUDA_LAUNCHED("k_grid_pass");
-        std::swap(in_x, out_x);
-        std::swap(in_y, out_y);
+    if (!stream_) SPATIA_CUDA_TRY(cudaStreamCreate(&stream_));
+    // A frame is some 60 launches; at a million particles and below their overhead is a
+    // good part of it, so an even number of substeps (which leaves the buffers where they
+    // started) is captured once into a CUDA graph and replayed while nothing changes.
+    // Profiling needs events between the groups, so it launches them one by one.
+    if (profile || count % 2 != 0) {
+      if (Status s = enqueue(def, sp, g, cells, bits, count, profile); !s) return s;
+    } else {
+      GraphKey key;
+      std::memset(&key, 0, sizeof key);  // padding too: keys are compared bytewise
+      key.sp = sp;
+      key.g = g;
+      key.n = n_;
+      key.cells = cells;
+      key.count = count;
+      key.block = def.gpu_block_size;
+      key.iterations = def.iterations;
+      key.bits = bits;
+      key.forces = forces_;
+      key.state_x = state_.x.data();
+      key.alt_x = alt_.x.data();
+      key.pack = pack_[0].data();
+      key.range = range_.data();
+      if (!graph_exec_ || std::memcmp(&key, &graph_key_, sizeof key) != 0) {
+        drop_graph();
+        SPATIA_CUDA_TRY(cudaStreamBeginCapture(stream_, cudaStreamCaptureModeThreadLocal));
+        Status queued = enqueue(def, sp, g, cells, bits, count, false);
+        cudaGraph_t graph = nullptr;
+        const cudaError_t ended = cudaStreamEndCapture(stream_, &graph);
+        if (!queued) {
+          if (graph) cudaGraphDestroy(graph);
+          return queued;
+        }
+        SPATIA_CUDA_TRY(ended);
+        const cudaError_t made = cudaGraphInstantiate(&graph_exec_, graph, 0);
+        cudaGraphDestroy(graph);
+        if (made != cudaSuccess) graph_exec_ = nullptr;
+        SPATIA_CUDA_TRY(made);
+        std::memcpy(&graph_key_, &key, sizeof key);
       }
-      if (in_x != state_.x.data()) {
-        state_.x.swap(alt_.x);
-        state_.y.swap(alt_.y);
-      }
-      prof_.end(profile);
+      SPATIA_CUDA_TRY(cudaGraphLaunch(graph_exec_, stream_));
     }
-    SPATIA_CUDA_TRY(cudaDeviceSynchronize());
+    SPATIA_CUDA_TRY(cudaStreamSynchronize(stream_));
     st.resolve_s += sw.seconds();
     const double nd = static_cast<double>(n_);
     const double f = forces_ ? 8.0 : 0.0;
     static const char* const names[] = {"integrate_key", "sort", "reorder", "grid_pass"};
     // The fewest bytes each must move: integrate_key reads 16 (+8), writes 16 + key + idx;
     // the sort reads and writes (key, idx) once; reorder reads keys, idx and the state
-    // (28 (+8)) and writes the state and the cell ranges; a pass reads key, id, x, y, r
-    // and writes x, y (the last also px, py).
+    // (28 (+8)), writes px, py, r, id (+8), the packed float4 and the cell ranges; a pass
+    // reads key and a float4 and writes a float4 (the last x, y, and px, py after reading
+    // them).
     const double bytes[] = {nd * (16.0 + f + 24.0), nd * 16.0,
-                            nd * (8.0 + 2.0 * (24.0 + f)) + static_cast<double>(cells) * 16.0,
-                            nd * def.iterations * 28.0 + nd * 16.0};
+                            nd * (8.0 + 28.0 + f + 16.0 + f + 16.0) +
+                                static_cast<double>(cells) * 16.0,
+                            nd * (def.iterations * 36.0 + 16.0 - 8.0)};
     return prof_.collect(st, names, bytes);
   }
 
  private:
+  // The launches of `count` substeps, on stream_. The host-side buffer swaps happen here as
+  // the launches are queued, so a capture records the same sequence.
+  Status enqueue(const WorldDef& def, const SubstepParams& sp, const DevGrid& g,
+                 std::size_t cells, int bits, int count, bool profile) {
+    const auto n = static_cast<std::uint32_t>(n_);
+    const int bs = def.gpu_block_size;
+    const unsigned nb = grid_blocks(n_, bs);
+    for (int s = 0; s < count; ++s) {
+      prof_.begin(profile, 0);
+      k_integrate_key<<<nb, bs, 0, stream_>>>(sp, g, n, state_.x.data(), state_.y.data(),
+                                              state_.px.data(), state_.py.data(),
+                                              forces_ ? state_.ax.data() : nullptr,
+                                              forces_ ? state_.ay.data() : nullptr, key_.data(),
+                                              idx_.data());
+      SPATIA_CUDA_LAUNCHED("k_integrate_key");
+      prof_.end(profile);
+      prof_.begin(profile, 1);
+      std::size_t temp_bytes = temp_.capacity();
+      SPATIA_CUDA_TRY(cub::DeviceRadixSort::SortPairs(temp_.data(), temp_bytes, key_.data(),
+                                                      key_sorted_.data(), idx_.data(),
+                                                      idx_sorted_.data(), n_, 0, bits, stream_));
+      prof_.end(profile);
+      prof_.begin(profile, 2);
+      SPATIA_CUDA_TRY(cudaMemsetAsync(range_.data(), 0, cells * sizeof(uint2), stream_));
+      k_reorder<<<nb, bs, 0, stream_>>>(n, key_sorted_.data(), idx_sorted_.data(),
+                                        state_.ptrs(forces_), alt_.ptrs(forces_),
+                                        pack_[0].data(), range_.data());
+      SPATIA_CUDA_LAUNCHED("k_reorder");
+      swap_states();
+      prof_.end(profile);
+      prof_.begin(profile, 3);
+      for (int it = 0; it < def.iterations; ++it) {
+        const float4* in = pack_[it % 2].data();
+        float4* out = pack_[(it + 1) % 2].data();
+        auto kernel = it + 1 == def.iterations ? k_grid_pass<true> : k_grid_pass<false>;
+        kernel<<<nb, bs, 0, stream_>>>(sp, g, n, key_sorted_.data(), range_.data(), in, out,
+                                       state_.x.data(), state_.y.data(), state_.px.data(),
+                                       state_.py.data());
+        SPATIA_CUDA_LAUNCHED("k_grid_pass");
+      }
+      prof_.end(profile);
+    }
+    return {};
+  }
+
+  struct GraphKey {
+    SubstepParams sp;
+    DevGrid g;
+    std::size_t n, cells;
+    int count, block, iterations, bits;
+    bool forces;
+    const void *state_x, *alt_x, *pack, *range;
+  };
+  void drop_graph() {
+    if (graph_exec_) cudaGraphExecDestroy(graph_exec_);
+    graph_exec_ = nullptr;
+  }
+
   Status grow(std::size_t cap, std::size_t) override {
     if (Status s = alt_.reserve(cap, 0, true); !s) return s;
+    for (auto& b : pack_)
+      if (Status s = b.reserve(cap); !s) return s;
     for (auto* b : {&key_, &idx_, &key_sorted_, &idx_sorted_})
       if (Status s = b->reserve(cap); !s) return s;
     sort_bits_ = -1;  // the sort's scratch depends on n
     return {};
   }
   std::size_t extra_bytes() const override {
-    return alt_.bytes() + key_.bytes() + idx_.bytes() + key_sorted_.bytes() +
+    return alt_.bytes() + pack_[0].bytes() + pack_[1].bytes() + key_.bytes() + idx_.bytes() + key_sorted_.bytes() +
            idx_sorted_.bytes() + range_.bytes() + temp_.bytes();
   }
   DevState* spare() override { return &alt_; }  // alt_ is free between steps
@@ -765,11 +845,15 @@ class GridGpu final : public GpuSolverBase {
   }
 
   DevState alt_;
+  DeviceBuffer<float4> pack_[2];  // (x, y, r, id) in cell order, the passes' input and output
   DeviceBuffer<std::uint32_t> key_, idx_, key_sorted_, idx_sorted_;
   DeviceBuffer<uint2> range_;
   DeviceBuffer<unsigned char> temp_;
   int sort_bits_ = -1;
   std::size_t sort_n_ = 0;
+  cudaStream_t stream_ = nullptr;
+  cudaGraphExec_t graph_exec_ = nullptr;
+  GraphKey graph_key_{};
 };
 
 }  // namespace
