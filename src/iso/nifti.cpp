@@ -299,7 +299,7 @@ Result<Volume> load_nifti(const std::string& path, const LoadOptions& opt) {
   // Data: seek to the chosen volume, read and convert in chunks.
   std::unique_ptr<gzFile_s, GzDeleter> gz(gzopen(iname.c_str(), "rb"));
   if (!gz) return bad(fmt::format("cannot open the image file {}", iname));
-  gzbuffer(gz.get(), 1 << 20);
+  gzbuffer(gz.get(), 1 << 18);
   const std::uint64_t start = offset + vol_bytes * static_cast<std::uint64_t>(opt.volume);
   if (start > static_cast<std::uint64_t>(std::numeric_limits<z_off_t>::max()) ||
       gzseek(gz.get(), static_cast<z_off_t>(start), SEEK_SET) < 0) {
@@ -319,7 +319,8 @@ Result<Volume> load_nifti(const std::string& path, const LoadOptions& opt) {
     if (hi > lo) (void)madvise(reinterpret_cast<void*>(lo), hi - lo, MADV_HUGEPAGE);
   }
   const bool swap = nim->byteorder != nifti_short_order();
-  const std::size_t chunk_vox = std::max<std::size_t>((std::size_t{8} << 20) / static_cast<std::size_t>(nbyper), 1);
+  // Chunks of 256 KiB: they stay in the core's cache between inflate and conversion.
+  const std::size_t chunk_vox = std::max<std::size_t>((std::size_t{256} << 10) / static_cast<std::size_t>(nbyper), 1);
   PodVector<unsigned char> buf(chunk_vox * static_cast<std::size_t>(nbyper));
   // scl_slope = 0 means "no scaling" in the NIfTI standard.
   const double slope = nim->scl_slope;
