@@ -99,6 +99,10 @@ TEST(Gpu, grid_gpu_frame_matches_cpu_grid_jacobi) {
   for (int grid : {0, 300}) {
     WorldDef dc = def_for(Backend::grid);
     dc.solver = SolverMode::jacobi;
+    // The scalar Jacobi loop, which sums each particle's pushes in the kernel's order (the
+    // vector one sums by lanes; from these dense, overlapping starts rounding differences
+    // grow into different contacts within a frame).
+    dc.reference_kernels = true;
     dc.grid_cols = dc.grid_rows = grid;
     WorldDef dg = dc;
     dg.backend = Backend::grid_gpu;
