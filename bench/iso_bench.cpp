@@ -56,7 +56,9 @@ int main(int argc, char** argv) {
   const double rss0 = peak_rss_mb();
   std::vector<double> ours, theirs;
   iso::Volume v;
-  for (int rep = 0; rep < 5; ++rep) {
+  double rss_volume = 0.0;
+  // Alternating, so that neither reader gets the warmer caches or the reused heap.
+  for (int rep = 0; rep < 7; ++rep) {
     Stopwatch sw;
     auto r = iso::load_nifti(file);
     ours.push_back(sw.seconds());
@@ -64,11 +66,11 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "%s\n", r.error().message.c_str());
       return 2;
     }
-    if (rep == 0) v = std::move(*r);
-  }
-  const double rss_volume = peak_rss_mb();
-  for (int rep = 0; rep < 5; ++rep) {
-    Stopwatch sw;
+    if (rep == 0) {
+      v = std::move(*r);
+      rss_volume = peak_rss_mb();
+    }
+    sw.reset();
     nifti_image* nim = nifti_image_read(file.c_str(), 1);
     theirs.push_back(sw.seconds());
     nifti_image_free(nim);

@@ -15,6 +15,7 @@
 #include <filesystem>
 #include <limits>
 #include <memory>
+#include <type_traits>
 
 #include "spatia/iso/volume.hpp"
 
@@ -118,36 +119,66 @@ std::string unsupported_name(int dt) {
   }
 }
 
+// Converts n voxels of type T to float. For integer types it also widens [lo, hi] to their
+// range, measured on the integers (a reduction that vectorises, unlike one over floats that
+// must mind NaN); integers are always finite.
 template <class T>
-void convert(const unsigned char* src, std::size_t n, bool swap, float* dst) {
-  for (std::size_t i = 0; i < n; ++i) {
+void convert(const unsigned char* src, std::size_t n, bool swap, float* dst, double& lo,
+             double& hi) {
+  auto load = [&](std::size_t i) {
     T v;
     std::memcpy(&v, src + i * sizeof(T), sizeof(T));
-    if (swap) {
-      if constexpr (sizeof(T) > 1) {
-        unsigned char b[sizeof(T)];
-        std::memcpy(b, &v, sizeof(T));
-        std::reverse(b, b + sizeof(T));
-        std::memcpy(&v, b, sizeof(T));
-      }
+    return v;
+  };
+  if (swap && sizeof(T) > 1) {
+    for (std::size_t i = 0; i < n; ++i) {
+      unsigned char b[sizeof(T)];
+      std::memcpy(b, src + i * sizeof(T), sizeof(T));
+      std::reverse(b, b + sizeof(T));
+      T v;
+      std::memcpy(&v, b, sizeof(T));
+      dst[i] = static_cast<float>(v);
     }
-    dst[i] = static_cast<float>(v);
+  } else {
+    for (std::size_t i = 0; i < n; ++i) dst[i] = static_cast<float>(load(i));
+  }
+  if constexpr (std::is_integral_v<T>) {
+    if (n == 0) return;
+    // Min and max of the converted values (float conversion is monotone).
+    T mn = std::numeric_limits<T>::max(), mx = std::numeric_limits<T>::lowest();
+    if (swap && sizeof(T) > 1) {
+      for (std::size_t i = 0; i < n; ++i) {
+        const float f = dst[i];
+        lo = std::min(lo, static_cast<double>(f));
+        hi = std::max(hi, static_cast<double>(f));
+      }
+      return;
+    }
+    for (std::size_t i = 0; i < n; ++i) {
+      const T v = load(i);
+      mn = v < mn ? v : mn;
+      mx = v > mx ? v : mx;
+    }
+    lo = std::min(lo, static_cast<double>(static_cast<float>(mn)));
+    hi = std::max(hi, static_cast<double>(static_cast<float>(mx)));
   }
 }
 
-void convert_any(int dt, const unsigned char* src, std::size_t n, bool swap, float* dst) {
+// Returns whether the datatype is an integer one (lo/hi then hold the range so far).
+bool convert_any(int dt, const unsigned char* src, std::size_t n, bool swap, float* dst,
+                 double& lo, double& hi) {
   switch (dt) {
-    case DT_UINT8: convert<std::uint8_t>(src, n, swap, dst); break;
-    case DT_INT8: convert<std::int8_t>(src, n, swap, dst); break;
-    case DT_INT16: convert<std::int16_t>(src, n, swap, dst); break;
-    case DT_UINT16: convert<std::uint16_t>(src, n, swap, dst); break;
-    case DT_INT32: convert<std::int32_t>(src, n, swap, dst); break;
-    case DT_UINT32: convert<std::uint32_t>(src, n, swap, dst); break;
-    case DT_INT64: convert<std::int64_t>(src, n, swap, dst); break;
-    case DT_UINT64: convert<std::uint64_t>(src, n, swap, dst); break;
-    case DT_FLOAT32: convert<float>(src, n, swap, dst); break;
-    case DT_FLOAT64: convert<double>(src, n, swap, dst); break;
-    default: break;
+    case DT_UINT8: convert<std::uint8_t>(src, n, swap, dst, lo, hi); return true;
+    case DT_INT8: convert<std::int8_t>(src, n, swap, dst, lo, hi); return true;
+    case DT_INT16: convert<std::int16_t>(src, n, swap, dst, lo, hi); return true;
+    case DT_UINT16: convert<std::uint16_t>(src, n, swap, dst, lo, hi); return true;
+    case DT_INT32: convert<std::int32_t>(src, n, swap, dst, lo, hi); return true;
+    case DT_UINT32: convert<std::uint32_t>(src, n, swap, dst, lo, hi); return true;
+    case DT_INT64: convert<std::int64_t>(src, n, swap, dst, lo, hi); return true;
+    case DT_UINT64: convert<std::uint64_t>(src, n, swap, dst, lo, hi); return true;
+    case DT_FLOAT32: convert<float>(src, n, swap, dst, lo, hi); return false;
+    case DT_FLOAT64: convert<double>(src, n, swap, dst, lo, hi); return false;
+    default: return false;
   }
 }
 
@@ -326,8 +357,12 @@ Result<Volume> load_nifti(const std::string& path, const LoadOptions& opt) {
   const double slope = nim->scl_slope;
   const double inter = std::isfinite(nim->scl_inter) ? nim->scl_inter : 0.0;
   const bool scale = std::isfinite(slope) && slope != 0.0 && (slope != 1.0 || inter != 0.0);
-  // Converted, scaled and measured a chunk at a time, while it is in cache.
+  // Converted, scaled and measured a chunk at a time, while it is in cache. Unscaled
+  // integers are measured during conversion; anything else by the NaN-aware accumulator.
   RangeAccumulator range;
+  double int_lo = std::numeric_limits<double>::infinity();
+  double int_hi = -std::numeric_limits<double>::infinity();
+  bool integer = false;
   std::size_t done = 0;
   while (done < v.data.size()) {
     const std::size_t n = std::min(chunk_vox, v.data.size() - done);
@@ -340,14 +375,19 @@ Result<Volume> load_nifti(const std::string& path, const LoadOptions& opt) {
                              v.data.size(), errnum != Z_OK && errnum != Z_ERRNO ? std::string(" (") + msg + ")" : ""));
     }
     float* out = v.data.data() + done;
-    convert_any(nim->datatype, buf.data(), n, swap, out);
+    integer = convert_any(nim->datatype, buf.data(), n, swap, out, int_lo, int_hi);
     if (scale)
       for (std::size_t i = 0; i < n; ++i) out[i] = static_cast<float>(out[i] * slope + inter);
-    range.add(out, n);
+    if (!integer || scale) range.add(out, n);
     done += n;
     if (opt.progress) opt.progress(static_cast<double>(done) / static_cast<double>(v.data.size()));
   }
   range.store(v);
+  if (integer && !scale && !v.data.empty()) {
+    v.nan_count = 0;
+    v.min_value = static_cast<float>(int_lo);
+    v.max_value = static_cast<float>(int_hi);
+  }
   return v;
 }
 
