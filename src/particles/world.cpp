@@ -301,27 +301,28 @@ void World::substep_impl(ThreadPool& pool) {
   solver_->substep(p_, def_, grid_spec(def_, max_radius_), pool, stats_);
 }
 
-void integrate_all(ParticleArrays& p, const SubstepParams& sp, ThreadPool& pool) {
-  pool.parallel_for(p.size(), 8192, [&](std::size_t b, std::size_t e, std::size_t) {
-    float* x = p.x.data();
-    float* y = p.y.data();
-    float* px = p.px.data();
-    float* py = p.py.data();
-    const float* ax = p.ax.data();
-    const float* ay = p.ay.data();
-    for (std::size_t i = b; i < e; ++i) integrate_one(sp, x[i], y[i], px[i], py[i], ax[i], ay[i]);
+namespace {
+// fn(i) for every particle, in parallel index ranges.
+template <class F>
+void each_particle(std::size_t n, ThreadPool& pool, F&& fn) {
+  pool.parallel_for(n, 8192, [&](std::size_t b, std::size_t e, std::size_t) {
+    for (std::size_t i = b; i < e; ++i) fn(i);
   });
+}
+}  // namespace
+
+void integrate_all(ParticleArrays& p, const SubstepParams& sp, ThreadPool& pool) {
+  float *x = p.x.data(), *y = p.y.data(), *px = p.px.data(), *py = p.py.data();
+  const float *ax = p.ax.data(), *ay = p.ay.data();
+  each_particle(p.size(), pool,
+                [&](std::size_t i) { integrate_one(sp, x[i], y[i], px[i], py[i], ax[i], ay[i]); });
 }
 
 void boundary_all(ParticleArrays& p, const SubstepParams& sp, ThreadPool& pool) {
-  pool.parallel_for(p.size(), 8192, [&](std::size_t b, std::size_t e, std::size_t) {
-    float* x = p.x.data();
-    float* y = p.y.data();
-    float* px = p.px.data();
-    float* py = p.py.data();
-    const float* r = p.r.data();
-    for (std::size_t i = b; i < e; ++i) boundary_one(sp, x[i], y[i], px[i], py[i], r[i]);
-  });
+  float *x = p.x.data(), *y = p.y.data(), *px = p.px.data(), *py = p.py.data();
+  const float* r = p.r.data();
+  each_particle(p.size(), pool,
+                [&](std::size_t i) { boundary_one(sp, x[i], y[i], px[i], py[i], r[i]); });
 }
 
 void Solver::substep(ParticleArrays& p, const WorldDef& def, const GridSpec& grid,
