@@ -606,14 +606,21 @@ bool cpu_has_popcnt() {
 #endif
 }
 
-// Asks for transparent huge pages over [p, p + bytes) (a hint: a mesh of tens of MB then
-// costs a few hundred page faults to fill rather than tens of thousands).
+// Asks for transparent huge pages over [p, p + bytes) and has the kernel fault them in now
+// (hints only; kernels without MADV_POPULATE_WRITE ignore it). A mesh of tens of MB then
+// costs one call and a few dozen huge pages instead of tens of thousands of page faults
+// taken one at a time by the threads that write it (measured: 0.13 s instead of 0.14-0.18 s
+// for a fresh ch2better mesh on 2 threads; 0.24 s with neither hint).
 void huge_pages(void* p, std::size_t bytes) {
   const std::uintptr_t page = std::uintptr_t{2} << 20;
   const auto b = reinterpret_cast<std::uintptr_t>(p);
   const std::uintptr_t lo = (b + page - 1) & ~(page - 1);
   const std::uintptr_t hi = (b + bytes) & ~(page - 1);
-  if (hi > lo) (void)madvise(reinterpret_cast<void*>(lo), hi - lo, MADV_HUGEPAGE);
+  if (hi <= lo) return;
+  (void)madvise(reinterpret_cast<void*>(lo), hi - lo, MADV_HUGEPAGE);
+#ifdef MADV_POPULATE_WRITE
+  (void)madvise(reinterpret_cast<void*>(lo), hi - lo, MADV_POPULATE_WRITE);
+#endif
 }
 
 // Runs fn(row) for rows [0, rows) on the pool, in batches so that progress can be reported
