@@ -21,7 +21,9 @@
 #include <immintrin.h>
 // GCC 12 reports the _mm*_undefined_*() placeholders inside its own intrinsic headers as
 // "may be used uninitialized" once they are inlined here; they are don't-care inputs.
+#if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
 #endif
 
 namespace spatia::particles {
