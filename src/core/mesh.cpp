@@ -2,8 +2,45 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
 
 namespace spatia {
+
+namespace detail {
+
+namespace {
+constexpr std::size_t kHuge = std::size_t{2} << 20;
+std::size_t mapped_size(std::size_t bytes) { return (bytes + kHuge - 1) & ~(kHuge - 1); }
+}  // namespace
+
+#if defined(__linux__)
+void* big_alloc(std::size_t bytes) {
+  // Map one huge page more than needed and trim both ends to a 2 MiB boundary.
+  const std::size_t size = mapped_size(bytes);
+  void* raw = mmap(nullptr, size + kHuge, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+  if (raw == MAP_FAILED) throw std::bad_alloc();
+  const auto b = reinterpret_cast<std::uintptr_t>(raw);
+  const std::uintptr_t aligned = (b + kHuge - 1) & ~(kHuge - 1);
+  if (aligned > b) munmap(raw, aligned - b);
+  const std::uintptr_t end = b + size + kHuge;
+  if (end > aligned + size) munmap(reinterpret_cast<void*>(aligned + size), end - (aligned + size));
+  (void)madvise(reinterpret_cast<void*>(aligned), size, MADV_HUGEPAGE);  // a hint only
+  return reinterpret_cast<void*>(aligned);
+}
+
+void big_free(void* p, std::size_t bytes) noexcept {
+  if (p) munmap(p, mapped_size(bytes));
+}
+#else
+void* big_alloc(std::size_t bytes) { return ::operator new(bytes); }
+void big_free(void* p, std::size_t) noexcept { ::operator delete(p); }
+#endif
+
+}  // namespace detail
 
 MeshStats mesh_stats(const Mesh& m) {
   MeshStats s;

@@ -16,6 +16,16 @@ namespace spatia {
 /// An allocator whose resize() leaves new elements default-initialised (uninitialised for
 /// plain data): mesh producers fill every element they size, so zeroing them first would
 /// only cost a pass over the memory.
+namespace detail {
+/// Large blocks (>= kBigBlock bytes) straight from the kernel, 2 MiB aligned and marked for
+/// transparent huge pages before anything touches them (Linux; elsewhere operator new).
+/// Through the C heap they would often reuse memory already mapped in 4 KiB pages, and a
+/// mesh or volume written in scattered order over tens of MB then misses the TLB throughout.
+inline constexpr std::size_t kBigBlock = std::size_t{4} << 20;
+void* big_alloc(std::size_t bytes);
+void big_free(void* p, std::size_t bytes) noexcept;
+}  // namespace detail
+
 template <class T>
 struct DefaultInitAllocator : std::allocator<T> {
   template <class U>
@@ -25,6 +35,18 @@ struct DefaultInitAllocator : std::allocator<T> {
   DefaultInitAllocator() = default;
   template <class U>
   DefaultInitAllocator(const DefaultInitAllocator<U>&) noexcept {}  // NOLINT
+  T* allocate(std::size_t n) {
+    if (n > std::size_t(-1) / sizeof(T)) throw std::bad_array_new_length();
+    if (n * sizeof(T) >= detail::kBigBlock) return static_cast<T*>(detail::big_alloc(n * sizeof(T)));
+    return std::allocator<T>::allocate(n);
+  }
+  void deallocate(T* p, std::size_t n) noexcept {
+    if (n * sizeof(T) >= detail::kBigBlock) {
+      detail::big_free(p, n * sizeof(T));
+      return;
+    }
+    std::allocator<T>::deallocate(p, n);
+  }
   template <class U>
   void construct(U* p) noexcept(std::is_nothrow_default_constructible_v<U>) {
     ::new (static_cast<void*>(p)) U;
