@@ -12,11 +12,6 @@ namespace spatia {
 
 namespace detail {
 
-namespace {
-constexpr std::size_t kHuge = std::size_t{2} << 20;
-std::size_t mapped_size(std::size_t bytes) { return (bytes + kHuge - 1) & ~(kHuge - 1); }
-}  // namespace
-
 #if defined(__has_feature)
 #if __has_feature(address_sanitizer) || __has_feature(memory_sanitizer)
 #define SPATIA_HEAP_SANITIZED 1
@@ -28,6 +23,11 @@ std::size_t mapped_size(std::size_t bytes) { return (bytes + kHuge - 1) & ~(kHug
 
 // Under ASan the blocks stay on the heap, where overruns are caught.
 #if defined(__linux__) && !defined(SPATIA_HEAP_SANITIZED)
+namespace {
+constexpr std::size_t kHuge = std::size_t{2} << 20;
+std::size_t mapped_size(std::size_t bytes) { return (bytes + kHuge - 1) & ~(kHuge - 1); }
+}  // namespace
+
 void* big_alloc(std::size_t bytes) {
   // Map one huge page more than needed and trim both ends to a 2 MiB boundary.
   const std::size_t size = mapped_size(bytes);
