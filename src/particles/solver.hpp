@@ -7,7 +7,6 @@
 
 #include "spatia/core/thread_pool.hpp"
 #include "spatia/particles/world.hpp"
-#include "step_math.hpp"
 
 namespace spatia::particles {
 
@@ -62,12 +61,8 @@ class Solver {
  public:
   virtual ~Solver() = default;
   virtual Backend backend() const = 0;
-  /// CPU backends: one substep on p: integrate_all, collide, boundary_all (the grid
-  /// backend fuses them).
-  virtual void substep(ParticleArrays& p, const WorldDef& def, const GridSpec& grid,
-                       ThreadPool& pool, StepStats& stats);
   /// CPU backends: resolves the collisions of one substep (def.iterations passes) on
-  /// p.x / p.y, between the integration and the boundary.
+  /// p.x / p.y. World does the integration and the boundary around it.
   virtual void collide(ParticleArrays& p, const WorldDef& def, const GridSpec& grid,
                        ThreadPool& pool, StepStats& stats) {
     (void)p, (void)def, (void)grid, (void)pool, (void)stats;
@@ -100,10 +95,6 @@ class Solver {
   /// Device memory held, in bytes.
   virtual std::size_t device_bytes() const { return 0; }
 };
-
-/// The per-particle passes of a CPU substep, parallel over index ranges.
-void integrate_all(ParticleArrays& p, const SubstepParams& sp, ThreadPool& pool);
-void boundary_all(ParticleArrays& p, const SubstepParams& sp, ThreadPool& pool);
 
 /// `reference`: the plain scalar loop instead of the vectorised block test (for tests).
 std::unique_ptr<Solver> make_naive_solver(bool reference = false);

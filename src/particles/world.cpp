@@ -297,10 +297,6 @@ Status World::run_on_device(int substeps) {
   return s;
 }
 
-void World::substep_impl(ThreadPool& pool) {
-  solver_->substep(p_, def_, grid_spec(def_, max_radius_), pool, stats_);
-}
-
 namespace {
 // fn(i) for every particle, in parallel index ranges.
 template <class F>
@@ -309,7 +305,6 @@ void each_particle(std::size_t n, ThreadPool& pool, F&& fn) {
     for (std::size_t i = b; i < e; ++i) fn(i);
   });
 }
-}  // namespace
 
 void integrate_all(ParticleArrays& p, const SubstepParams& sp, ThreadPool& pool) {
   float *x = p.x.data(), *y = p.y.data(), *px = p.px.data(), *py = p.py.data();
@@ -324,17 +319,17 @@ void boundary_all(ParticleArrays& p, const SubstepParams& sp, ThreadPool& pool) 
   each_particle(p.size(), pool,
                 [&](std::size_t i) { boundary_one(sp, x[i], y[i], px[i], py[i], r[i]); });
 }
+}  // namespace
 
-void Solver::substep(ParticleArrays& p, const WorldDef& def, const GridSpec& grid,
-                     ThreadPool& pool, StepStats& stats) {
-  const SubstepParams sp = make_substep_params(def);
+void World::substep_impl(ThreadPool& pool) {
+  const SubstepParams sp = make_substep_params(def_);
   Stopwatch sw;
-  integrate_all(p, sp, pool);
-  stats.integrate_s += sw.seconds();
-  collide(p, def, grid, pool, stats);
+  integrate_all(p_, sp, pool);
+  stats_.integrate_s += sw.seconds();
+  solver_->collide(p_, def_, grid_spec(def_, max_radius_), pool, stats_);
   sw.reset();
-  boundary_all(p, sp, pool);
-  stats.boundary_s += sw.seconds();
+  boundary_all(p_, sp, pool);
+  stats_.boundary_s += sw.seconds();
 }
 
 }  // namespace spatia::particles
