@@ -280,33 +280,23 @@ class GridSolver final : public Solver {
                           jx_.data(),  jy_.data(), response};
     const std::uint32_t* st = start_.data();
     pool.run_chunks(static_cast<std::size_t>(g.strips), [&](std::size_t strip) {
-      const int s = static_cast<int>(strip);
-      const int ws = g.strip_width(s);
-      const std::uint32_t base = g.strip_base(s);
-      const bool has_left = s > 0;
-      const bool has_right = s + 1 < g.strips;
-      const std::uint32_t left_base = has_left ? g.strip_base(s - 1) : 0;
-      const std::uint32_t right_base = has_right ? g.strip_base(s + 1) : 0;
-      const int right_ws = has_right ? g.strip_width(s + 1) : 0;
+      const StripEdges e(g, static_cast<int>(strip));
       for (int cy = 0; cy < g.rows; ++cy) {
-        const std::uint32_t row = base + static_cast<std::uint32_t>(cy * ws);
-        const std::uint32_t a0 = st[row];
-        const std::uint32_t a1 = st[row + static_cast<std::uint32_t>(ws)];
+        const std::uint32_t a0 = st[e.cell(0, cy)];
+        const std::uint32_t a1 = st[e.cell(0, cy + 1)];
         if (a0 == a1) continue;
         const int y0 = cy > 0 ? cy - 1 : 0;
         const int y1 = cy + 1 < g.rows ? cy + 1 : cy;
         SortedSpan spans[7];
         int count = 0;
-        spans[count++] = {st[base + static_cast<std::uint32_t>(y0 * ws)],
-                          st[base + static_cast<std::uint32_t>((y1 + 1) * ws)]};
+        spans[count++] = {st[e.cell(0, y0)], st[e.cell(0, y1 + 1)]};
         for (int yy = y0; yy <= y1; ++yy) {
-          if (has_left) {
-            const std::uint32_t id =
-                left_base + static_cast<std::uint32_t>(yy * g.strip_w + g.strip_w - 1);
+          if (e.has_left) {
+            const std::uint32_t id = e.left_cell(yy);
             if (st[id] != st[id + 1]) spans[count++] = {st[id], st[id + 1]};
           }
-          if (has_right) {
-            const std::uint32_t id = right_base + static_cast<std::uint32_t>(yy * right_ws);
+          if (e.has_right) {
+            const std::uint32_t id = e.right_cell(yy);
             if (st[id] != st[id + 1]) spans[count++] = {st[id], st[id + 1]};
           }
         }

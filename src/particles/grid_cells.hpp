@@ -7,6 +7,33 @@
 
 namespace spatia::particles {
 
+/// Strip s and the cells of its neighbouring strips that touch it: the last column of the
+/// strip on the left and the first column of the strip on the right.
+struct StripEdges {
+  StripEdges(const GridSpec& g, int s)
+      : strip_w(g.strip_w), ws(g.strip_width(s)), base(g.strip_base(s)), has_left(s > 0),
+        has_right(s + 1 < g.strips), left_base(has_left ? g.strip_base(s - 1) : 0),
+        right_base(has_right ? g.strip_base(s + 1) : 0),
+        right_ws(has_right ? g.strip_width(s + 1) : 0) {}
+  /// Cell id of the left strip's last column in row cy (has_left only).
+  std::uint32_t left_cell(int cy) const {
+    return left_base + static_cast<std::uint32_t>(cy * strip_w + strip_w - 1);
+  }
+  /// Cell id of the right strip's first column in row cy (has_right only).
+  std::uint32_t right_cell(int cy) const {
+    return right_base + static_cast<std::uint32_t>(cy * right_ws);
+  }
+  /// Cell id of column lx of this strip in row cy.
+  std::uint32_t cell(int lx, int cy) const {
+    return base + static_cast<std::uint32_t>(cy * ws + lx);
+  }
+  int strip_w, ws;
+  std::uint32_t base;
+  bool has_left, has_right;
+  std::uint32_t left_base, right_base;
+  int right_ws;
+};
+
 /// One non-empty cell of a strip and its Gauss-Seidel neighbourhood in sorted order: the
 /// cell's particles [a_begin, a_end) are paired with the rest of their cell and the cell to
 /// the right ([a + 1, same_end), one range inside the strip), and with the four ranges of
@@ -23,19 +50,15 @@ struct HalfCell {
 class HalfCellCursor {
  public:
   HalfCellCursor(const GridSpec& g, const std::uint32_t* start, int s)
-      : g_(g), st_(start), ws_(g.strip_width(s)), base_(g.strip_base(s)), has_left_(s > 0),
-        has_right_(s + 1 < g.strips), left_base_(has_left_ ? g.strip_base(s - 1) : 0),
-        right_base_(has_right_ ? g.strip_base(s + 1) : 0),
-        right_ws_(has_right_ ? g.strip_width(s + 1) : 0) {}
+      : rows_(g.rows), st_(start), e_(g, s) {}
 
   /// Fills c with the next non-empty cell; false when the strip is done.
   bool next(HalfCell& c) {
-    for (; cy_ < g_.rows; ++cy_, lx_ = 0) {
-      const std::uint32_t row = base_ + static_cast<std::uint32_t>(cy_ * ws_);
-      for (; lx_ < ws_; ++lx_) {
-        const std::uint32_t id = row + static_cast<std::uint32_t>(lx_);
+    for (; cy_ < rows_; ++cy_, lx_ = 0) {
+      for (; lx_ < e_.ws; ++lx_) {
+        const std::uint32_t id = e_.cell(lx_, cy_);
         if (st_[id] == st_[id + 1]) continue;
-        fill(c, row, id);
+        fill(c, id);
         ++lx_;
         return true;
       }
@@ -44,45 +67,31 @@ class HalfCellCursor {
   }
 
  private:
-  void fill(HalfCell& c, std::uint32_t row, std::uint32_t id) const {
+  void fill(HalfCell& c, std::uint32_t id) const {
     const int lx = lx_;
     const int cy = cy_;
     c.a_begin = st_[id];
     c.a_end = st_[id + 1];
-    const bool right_inside = lx + 1 < ws_;
+    const bool right_inside = lx + 1 < e_.ws;
     c.same_end = right_inside ? st_[id + 2] : c.a_end;
     for (auto& r : c.other) r[0] = r[1] = 0;
-    if (!right_inside && has_right_) {  // right neighbour in the next strip, same row
-      const std::uint32_t rid = right_base_ + static_cast<std::uint32_t>(cy * right_ws_);
-      c.other[0][0] = st_[rid];
-      c.other[0][1] = st_[rid + 1];
-    }
-    if (cy + 1 >= g_.rows) return;
-    if (lx == 0 && has_left_) {  // upper left, in the previous strip
-      const std::uint32_t lid =
-          left_base_ + static_cast<std::uint32_t>((cy + 1) * g_.strip_w + g_.strip_w - 1);
-      c.other[1][0] = st_[lid];
-      c.other[1][1] = st_[lid + 1];
-    }
-    const std::uint32_t row_up = row + static_cast<std::uint32_t>(ws_);
+    auto range = [&](std::uint32_t cell, std::uint32_t* r) {
+      r[0] = st_[cell];
+      r[1] = st_[cell + 1];
+    };
+    if (!right_inside && e_.has_right) range(e_.right_cell(cy), c.other[0]);  // same row
+    if (cy + 1 >= rows_) return;
+    if (lx == 0 && e_.has_left) range(e_.left_cell(cy + 1), c.other[1]);  // upper left
     const int lo = lx > 0 ? lx - 1 : 0;  // the row above, inside the strip
-    const int hi = lx + 1 < ws_ ? lx + 1 : ws_ - 1;
-    c.other[2][0] = st_[row_up + static_cast<std::uint32_t>(lo)];
-    c.other[2][1] = st_[row_up + static_cast<std::uint32_t>(hi) + 1];
-    if (lx + 1 == ws_ && has_right_) {  // upper right, in the next strip
-      const std::uint32_t rid = right_base_ + static_cast<std::uint32_t>((cy + 1) * right_ws_);
-      c.other[3][0] = st_[rid];
-      c.other[3][1] = st_[rid + 1];
-    }
+    const int hi = lx + 1 < e_.ws ? lx + 1 : e_.ws - 1;
+    c.other[2][0] = st_[e_.cell(lo, cy + 1)];
+    c.other[2][1] = st_[e_.cell(hi, cy + 1) + 1];
+    if (lx + 1 == e_.ws && e_.has_right) range(e_.right_cell(cy + 1), c.other[3]);  // upper right
   }
 
-  const GridSpec& g_;
+  int rows_;
   const std::uint32_t* st_;
-  int ws_;
-  std::uint32_t base_;
-  bool has_left_, has_right_;
-  std::uint32_t left_base_, right_base_;
-  int right_ws_;
+  StripEdges e_;
   int cy_ = 0;
   int lx_ = 0;
 };
