@@ -5,7 +5,6 @@
 // and loading can report progress.
 #include <fmt/format.h>
 #include <nifti2_io.h>
-#include <sys/mman.h>
 #include <zlib.h>
 
 #include <algorithm>
@@ -120,15 +119,18 @@ std::string unsupported_name(int dt) {
 }
 
 // Converts n voxels of type T to float. For integer types it also widens [lo, hi] to their
-// range, measured on the integers (a reduction that vectorises, unlike one over floats that
-// must mind NaN); integers are always finite.
+// range, measured on the integers in the same loop (a reduction that vectorises, unlike one
+// over floats that must mind NaN); integers are always finite.
 template <class T>
 void convert(const unsigned char* src, std::size_t n, bool swap, float* dst, double& lo,
              double& hi) {
-  auto load = [&](std::size_t i) {
-    T v;
-    std::memcpy(&v, src + i * sizeof(T), sizeof(T));
-    return v;
+  T mn = std::numeric_limits<T>::max(), mx = std::numeric_limits<T>::lowest();
+  auto put = [&](std::size_t i, T v) {
+    dst[i] = static_cast<float>(v);
+    if constexpr (std::is_integral_v<T>) {
+      mn = v < mn ? v : mn;
+      mx = v > mx ? v : mx;
+    }
   };
   if (swap && sizeof(T) > 1) {
     for (std::size_t i = 0; i < n; ++i) {
@@ -137,48 +139,42 @@ void convert(const unsigned char* src, std::size_t n, bool swap, float* dst, dou
       std::reverse(b, b + sizeof(T));
       T v;
       std::memcpy(&v, b, sizeof(T));
-      dst[i] = static_cast<float>(v);
+      put(i, v);
     }
   } else {
-    for (std::size_t i = 0; i < n; ++i) dst[i] = static_cast<float>(load(i));
+    for (std::size_t i = 0; i < n; ++i) {
+      T v;
+      std::memcpy(&v, src + i * sizeof(T), sizeof(T));
+      put(i, v);
+    }
   }
   if constexpr (std::is_integral_v<T>) {
     if (n == 0) return;
-    // Min and max of the converted values (float conversion is monotone).
-    T mn = std::numeric_limits<T>::max(), mx = std::numeric_limits<T>::lowest();
-    if (swap && sizeof(T) > 1) {
-      for (std::size_t i = 0; i < n; ++i) {
-        const float f = dst[i];
-        lo = std::min(lo, static_cast<double>(f));
-        hi = std::max(hi, static_cast<double>(f));
-      }
-      return;
-    }
-    for (std::size_t i = 0; i < n; ++i) {
-      const T v = load(i);
-      mn = v < mn ? v : mn;
-      mx = v > mx ? v : mx;
-    }
+    // float conversion is monotone: the converted range is that of the integers.
     lo = std::min(lo, static_cast<double>(static_cast<float>(mn)));
     hi = std::max(hi, static_cast<double>(static_cast<float>(mx)));
+  } else {
+    (void)lo, (void)hi;
   }
 }
 
-// Returns whether the datatype is an integer one (lo/hi then hold the range so far).
-bool convert_any(int dt, const unsigned char* src, std::size_t n, bool swap, float* dst,
+bool integer_datatype(int dt) { return dt != DT_FLOAT32 && dt != DT_FLOAT64; }
+
+// lo/hi: the range so far, kept for integer datatypes only.
+void convert_any(int dt, const unsigned char* src, std::size_t n, bool swap, float* dst,
                  double& lo, double& hi) {
   switch (dt) {
-    case DT_UINT8: convert<std::uint8_t>(src, n, swap, dst, lo, hi); return true;
-    case DT_INT8: convert<std::int8_t>(src, n, swap, dst, lo, hi); return true;
-    case DT_INT16: convert<std::int16_t>(src, n, swap, dst, lo, hi); return true;
-    case DT_UINT16: convert<std::uint16_t>(src, n, swap, dst, lo, hi); return true;
-    case DT_INT32: convert<std::int32_t>(src, n, swap, dst, lo, hi); return true;
-    case DT_UINT32: convert<std::uint32_t>(src, n, swap, dst, lo, hi); return true;
-    case DT_INT64: convert<std::int64_t>(src, n, swap, dst, lo, hi); return true;
-    case DT_UINT64: convert<std::uint64_t>(src, n, swap, dst, lo, hi); return true;
-    case DT_FLOAT32: convert<float>(src, n, swap, dst, lo, hi); return false;
-    case DT_FLOAT64: convert<double>(src, n, swap, dst, lo, hi); return false;
-    default: return false;
+    case DT_UINT8: convert<std::uint8_t>(src, n, swap, dst, lo, hi); break;
+    case DT_INT8: convert<std::int8_t>(src, n, swap, dst, lo, hi); break;
+    case DT_INT16: convert<std::int16_t>(src, n, swap, dst, lo, hi); break;
+    case DT_UINT16: convert<std::uint16_t>(src, n, swap, dst, lo, hi); break;
+    case DT_INT32: convert<std::int32_t>(src, n, swap, dst, lo, hi); break;
+    case DT_UINT32: convert<std::uint32_t>(src, n, swap, dst, lo, hi); break;
+    case DT_INT64: convert<std::int64_t>(src, n, swap, dst, lo, hi); break;
+    case DT_UINT64: convert<std::uint64_t>(src, n, swap, dst, lo, hi); break;
+    case DT_FLOAT32: convert<float>(src, n, swap, dst, lo, hi); break;
+    case DT_FLOAT64: convert<double>(src, n, swap, dst, lo, hi); break;
+    default: break;
   }
 }
 
@@ -339,16 +335,9 @@ Result<Volume> load_nifti(const std::string& path, const LoadOptions& opt) {
   v.nx = static_cast<int>(d[1]);
   v.ny = static_cast<int>(d[2]);
   v.nz = static_cast<int>(d[3]);
-  v.data.resize(v.voxels());  // not zero-filled: every voxel is written below
-  // Large volumes: ask for transparent huge pages, so that filling them takes a few hundred
-  // page faults rather than tens of thousands (where the kernel allows it; a hint only).
-  {
-    const std::uintptr_t page = std::uintptr_t{2} << 20;
-    const auto b = reinterpret_cast<std::uintptr_t>(v.data.data());
-    const std::uintptr_t lo = (b + page - 1) & ~(page - 1);
-    const std::uintptr_t hi = (b + v.data.size() * sizeof(float)) & ~(page - 1);
-    if (hi > lo) (void)madvise(reinterpret_cast<void*>(lo), hi - lo, MADV_HUGEPAGE);
-  }
+  // Not zero-filled (every voxel is written below); a large volume comes from
+  // detail::big_alloc, already marked for huge pages.
+  v.data.resize(v.voxels());
   const bool swap = nim->byteorder != nifti_short_order();
   // Chunks of 256 KiB: they stay in the core's cache between inflate and conversion.
   const std::size_t chunk_vox = std::max<std::size_t>((std::size_t{256} << 10) / static_cast<std::size_t>(nbyper), 1);
@@ -362,7 +351,7 @@ Result<Volume> load_nifti(const std::string& path, const LoadOptions& opt) {
   RangeAccumulator range;
   double int_lo = std::numeric_limits<double>::infinity();
   double int_hi = -std::numeric_limits<double>::infinity();
-  bool integer = false;
+  const bool integer = integer_datatype(nim->datatype);
   std::size_t done = 0;
   while (done < v.data.size()) {
     const std::size_t n = std::min(chunk_vox, v.data.size() - done);
@@ -375,7 +364,7 @@ Result<Volume> load_nifti(const std::string& path, const LoadOptions& opt) {
                              v.data.size(), errnum != Z_OK && errnum != Z_ERRNO ? std::string(" (") + msg + ")" : ""));
     }
     float* out = v.data.data() + done;
-    integer = convert_any(nim->datatype, buf.data(), n, swap, out, int_lo, int_hi);
+    convert_any(nim->datatype, buf.data(), n, swap, out, int_lo, int_hi);
     if (scale)
       for (std::size_t i = 0; i < n; ++i) out[i] = static_cast<float>(out[i] * slope + inter);
     if (!integer || scale) range.add(out, n);
