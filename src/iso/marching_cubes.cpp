@@ -606,20 +606,20 @@ bool cpu_has_popcnt() {
 #endif
 }
 
-// Asks for transparent huge pages over [p, p + bytes) and has the kernel fault them in now
-// (hints only; kernels without MADV_POPULATE_WRITE ignore it). A mesh of tens of MB then
-// costs one call and a few dozen huge pages instead of tens of thousands of page faults
-// taken one at a time by the threads that write it (measured: 0.13 s instead of 0.14-0.18 s
-// for a fresh ch2better mesh on 2 threads; 0.24 s with neither hint).
-void huge_pages(void* p, std::size_t bytes) {
+// Has the kernel fault [p, p + bytes) in now, in one call (a hint; kernels without
+// MADV_POPULATE_WRITE ignore it). The mesh arrays come from detail::big_alloc, already
+// marked for huge pages, so this is a few dozen huge pages instead of tens of thousands of
+// page faults taken one at a time by the threads that write them (a fresh ch2better mesh on
+// 2 threads: 0.093 s with both, 0.24 s with neither).
+void prefault(void* p, std::size_t bytes) {
+#ifdef MADV_POPULATE_WRITE
   const std::uintptr_t page = std::uintptr_t{2} << 20;
   const auto b = reinterpret_cast<std::uintptr_t>(p);
   const std::uintptr_t lo = (b + page - 1) & ~(page - 1);
   const std::uintptr_t hi = (b + bytes) & ~(page - 1);
-  if (hi <= lo) return;
-  (void)madvise(reinterpret_cast<void*>(lo), hi - lo, MADV_HUGEPAGE);
-#ifdef MADV_POPULATE_WRITE
-  (void)madvise(reinterpret_cast<void*>(lo), hi - lo, MADV_POPULATE_WRITE);
+  if (hi > lo) (void)madvise(reinterpret_cast<void*>(lo), hi - lo, MADV_POPULATE_WRITE);
+#else
+  (void)p, (void)bytes;
 #endif
 }
 
@@ -725,9 +725,9 @@ Status extract(const Volume& v, const ExtractOptions& opt, ThreadPool& pool, boo
   m.positions.resize(nv);
   m.normals.resize(nv);
   m.triangles.resize(nt);
-  huge_pages(m.positions.data(), nv * sizeof(m.positions[0]));
-  huge_pages(m.normals.data(), nv * sizeof(m.normals[0]));
-  huge_pages(m.triangles.data(), nt * sizeof(m.triangles[0]));
+  prefault(m.positions.data(), nv * sizeof(m.positions[0]));
+  prefault(m.normals.data(), nv * sizeof(m.normals[0]));
+  prefault(m.triangles.data(), nt * sizeof(m.triangles[0]));
   for_rows(rows, pool, opt.progress, 0.3, 1.0, [&](std::size_t r) {
     int j, k;
     jk(r, j, k);
