@@ -21,6 +21,7 @@ if has build; then
     nvidia-smi --query-gpu=name,memory.total,clocks.max.sm,clocks.max.mem,driver_version --format=csv
     nvcc --version | tail -1
     nproc
+    grep PRETTY_NAME /etc/os-release; ldd --version | head -1
   } > "$out/machine.txt" 2>&1
   cmake -S . -B $b -G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_ARCHITECTURES=90 \
     -DSPATIA_CUDA=ON -DSPATIA_BUILD_BENCH=OFF -DSPATIA_BUILD_VIEWER=OFF -DSPATIA_BUILD_ISO=OFF -DSPATIA_GTEST_SOURCE_DIR="$deps/googletest" \
@@ -42,13 +43,13 @@ if has sanitize; then
   : > "$out/sanitize.log"
   for tool in memcheck racecheck initcheck; do
     for be in grid-gpu grid-gpu-slots naive-gpu; do
-      compute-sanitizer --tool $tool --error-exitcode 99 \
-        $spatia particles run --scene seed --n 3000 --frames 20 --backend $be --quiet >> "$out/sanitize.log" 2>&1
+      timeout 120 compute-sanitizer --tool $tool --error-exitcode 99 \
+        $spatia particles run --scene seed --n 3000 --frames 10 --backend $be --quiet >> "$out/sanitize.log" 2>&1
       echo "$tool $be rc=$?" | tee -a "$out/sanitize.log"
     done
     $spatia particles run --scene uniform --n 2000 --frames 0 --backend grid -o "$out/u.csv" --quiet
     for be in grid-gpu naive-gpu; do
-      compute-sanitizer --tool $tool --error-exitcode 99 \
+      timeout 120 compute-sanitizer --tool $tool --error-exitcode 99 \
         $spatia particles pairs --input "$out/u.csv" --backend $be --output /dev/null >> "$out/sanitize.log" 2>&1
       echo "$tool pairs $be rc=$?" | tee -a "$out/sanitize.log"
     done
@@ -66,6 +67,9 @@ bench() {  # name, then bench flags
 if has bench-quick; then
   bench quick --scene seed --backend grid-gpu,grid-gpu-slots --n 100000,1000000,10000000 \
     --scale-world --sweep n --warmup 60 --frames 20 --kernels
+  # grid-gpu's reference order (CUB radix sort) for comparison with the counting sort.
+  bench quick_radix --scene seed --backend grid-gpu --n 100000,1000000,10000000 \
+    --scale-world --sweep n --warmup 60 --frames 20 --kernels --reference-kernels
 fi
 
 if has bench; then

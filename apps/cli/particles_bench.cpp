@@ -582,7 +582,8 @@ void add_particles_bench(CLI::App& group, std::function<int()>& run) {
   cmd->add_flag("--json", a->json, "Print one JSON object per run instead of the table");
   cmd->add_flag("--quiet", a->quiet, "No progress bar");
   cmd->add_flag("--reference-kernels", a->reference_kernels,
-                "Use the scalar reference loops instead of the vector ones");
+                "Use the reference loops instead of the fast ones (scalar instead of vector; "
+                "grid-gpu: radix sort instead of the counting sort)");
   cmd->callback([=, &run] { run = [=] { return run_bench(*a, *n_raw, *t_raw, *b_raw); }; });
 }
 

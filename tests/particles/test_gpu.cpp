@@ -130,6 +130,35 @@ TEST(Gpu, grid_gpu_is_deterministic) {
   EXPECT_EQ(run(), run());
 }
 
+// The counting sort (default) against CUB's stable radix sort (reference_kernels): the
+// same order in every cell, so the same bits, with one particle a cell and with dozens.
+TEST(Gpu, grid_gpu_counting_sort_matches_radix_sort_bit_for_bit) {
+  SKIP_WITHOUT_GPU();
+  struct Case {
+    float r;
+    int grid;
+    std::size_t n;
+  };
+  for (const Case c : {Case{0.003f, 0, 30000}, Case{0.001f, 60, 20000}}) {
+    auto run = [&](bool radix) {
+      WorldDef d = def_for(Backend::grid_gpu);
+      d.grid_cols = d.grid_rows = c.grid;
+      d.reference_kernels = radix;
+      World w = make(d);
+      fill_random(w, c.n, c.r, 5, 1.0f);
+      ThreadPool pool(1);
+      for (int f = 0; f < 10; ++f) EXPECT_TRUE(w.step(pool).ok());
+      // Particles added while running land in the middle of the sorted state.
+      fill_random(w, 1000, c.r, 6, 0.5f);
+      for (int f = 0; f < 5; ++f) EXPECT_TRUE(w.step(pool).ok());
+      return w;
+    };
+    const World a = run(false);
+    const World b = run(true);
+    EXPECT_EQ(state_hash(a), state_hash(b)) << "r " << c.r << ", max diff " << max_state_diff(a, b);
+  }
+}
+
 // A settled pile on the GPU and the CPU: height, overlap and kinetic energy agree.
 TEST(Gpu, pile_statistics_match_cpu_after_1000_frames) {
   SKIP_WITHOUT_GPU();

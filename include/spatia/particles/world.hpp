@@ -58,8 +58,9 @@ struct WorldDef {
   /// Which backend resolves collisions.
   Backend backend = Backend::grid;
   /// Use the plain scalar loops instead of the vectorised ones (naive backend: a loop over
-  /// every pair instead of the 16-wide block test; identical results). For tests and for
-  /// checking a machine.
+  /// every pair instead of the 16-wide block test; identical results; grid: the scalar
+  /// Jacobi loop; grid-gpu: CUB's radix sort instead of the counting sort, same order). For
+  /// tests and for checking a machine.
   bool reference_kernels = false;
   /// CUDA backends: threads per block of the per-particle kernels (1..1024). Default 256.
   int gpu_block_size = 256;

@@ -13,15 +13,19 @@
 //                   finds its cell full skips that substep's collisions and is counted,
 //                   never dropped. Slot order depends on the atomics, so the last bits vary
 //                   from run to run.
-//   grid-gpu        the real one. The state lives sorted by cell: each substep integrates
-//                   and computes cell keys (one kernel), radix-sorts (key, index) with CUB,
-//                   gathers the state into the new order and marks each cell's range (one
-//                   kernel), then runs the Jacobi passes one thread per particle over the 3×3
-//                   neighbourhood, whose rows are contiguous in memory. The boundary is fused
-//                   into the last pass. No cell capacity; deterministic (a stable sort of a
-//                   unique input, fixed summation order). It is the twin of the CPU grid's
-//                   Jacobi mode.
+//   grid-gpu        the real one. The state lives sorted by cell: each substep integrates,
+//                   computes cell keys and counts each cell's particles (one kernel), scans
+//                   the counts into cell starts, scatters, then gathers the state into the
+//                   new order (one kernel), then runs the Jacobi passes one thread per
+//                   particle over the 3×3 neighbourhood, whose rows are contiguous in
+//                   memory. The boundary is fused into the last pass. No cell capacity;
+//                   deterministic: within a cell particles keep their previous order (what
+//                   a stable sort gives), and sums run in a fixed order. It is the twin of
+//                   the CPU grid's Jacobi mode. With reference_kernels the order comes from
+//                   CUB's stable radix sort of (key, index) instead, the simple reference
+//                   the counting sort is tested against (bit for bit).
 #include <cub/device/device_radix_sort.cuh>
+#include <cub/device/device_scan.cuh>
 
 #include <algorithm>
 #include <cstdint>
@@ -221,12 +225,15 @@ __global__ void k_slots_pass(SubstepParams sp, DevGrid g, int cap, const std::ui
 }
 
 // ---- grid-gpu --------------------------------------------------------------------------
-// Integrates particle k of the sorted state and computes its cell key; idx = k.
+// Integrates particle k of the sorted state and computes its cell key. With `count` (the
+// counting sort), idx[k] = k's arrival rank in its cell, counted there; else idx[k] = k
+// (the radix sort's values).
 __global__ void k_integrate_key(SubstepParams sp, DevGrid g, std::uint32_t n, float* __restrict__ x,
                                 float* __restrict__ y, float* __restrict__ px,
                                 float* __restrict__ py, const float* __restrict__ ax,
                                 const float* __restrict__ ay, std::uint32_t* __restrict__ key,
-                                std::uint32_t* __restrict__ idx) {
+                                std::uint32_t* __restrict__ idx,
+                                std::uint32_t* __restrict__ count) {
   const std::uint32_t k = blockIdx.x * blockDim.x + threadIdx.x;
   if (k >= n) return;
   float xk = x[k], yk = y[k], pxk = px[k], pyk = py[k];
@@ -235,9 +242,11 @@ __global__ void k_integrate_key(SubstepParams sp, DevGrid g, std::uint32_t n, fl
   y[k] = yk;
   px[k] = pxk;
   py[k] = pyk;
-  key[k] = static_cast<std::uint32_t>(row_of(g, yk)) * static_cast<std::uint32_t>(g.cols) +
-           static_cast<std::uint32_t>(col_of(g, xk));
-  idx[k] = k;
+  const std::uint32_t c =
+      static_cast<std::uint32_t>(row_of(g, yk)) * static_cast<std::uint32_t>(g.cols) +
+      static_cast<std::uint32_t>(col_of(g, xk));
+  key[k] = c;
+  idx[k] = count ? atomicAdd(count + c, 1u) : k;
 }
 
 struct StatePtrs {
@@ -245,30 +254,67 @@ struct StatePtrs {
   std::uint32_t* id;
 };
 
-// Gathers the state into sorted order (dst[k] = src[idx[k]]) and records each cell's range
-// [begin, end) in `range` (cleared to empty beforehand). Position, radius and index go
-// into one float4 a particle (`pack`), which is what the passes read for every candidate:
-// one 16-byte load instead of four. dst.x and dst.y are left to the last pass to write.
-__global__ void k_reorder(std::uint32_t n, const std::uint32_t* __restrict__ key,
-                          const std::uint32_t* __restrict__ idx, StatePtrs src, StatePtrs dst,
-                          float4* __restrict__ pack, uint2* __restrict__ range) {
+// The counting sort's scatter: k goes to its cell's start + its arrival rank. Arrival
+// order is the atomics' and varies; k_place restores the previous order within the cell.
+__global__ void k_scatter(std::uint32_t n, const std::uint32_t* __restrict__ key,
+                          const std::uint32_t* __restrict__ rank,
+                          const std::uint32_t* __restrict__ start, std::uint32_t* __restrict__ slot) {
   const std::uint32_t k = blockIdx.x * blockDim.x + threadIdx.x;
   if (k >= n) return;
-  const std::uint32_t s = idx[k];
+  slot[start[key[k]] + rank[k]] = k;
+}
+
+// dst[p] = src[s]: one particle into its place in the new order. Position, radius and
+// index go into one float4 (`pack`), which is what the passes read for every candidate:
+// one 16-byte load instead of four. dst.x and dst.y are left to the last pass to write.
+__device__ inline void gather_one(std::uint32_t p, std::uint32_t s, const StatePtrs& src,
+                                  const StatePtrs& dst, float4* __restrict__ pack) {
   const float r = src.r[s];
   const std::uint32_t id = src.id[s];
-  pack[k] = make_float4(src.x[s], src.y[s], r, __uint_as_float(id));
-  dst.px[k] = src.px[s];
-  dst.py[k] = src.py[s];
-  dst.r[k] = r;
-  dst.id[k] = id;
+  pack[p] = make_float4(src.x[s], src.y[s], r, __uint_as_float(id));
+  dst.px[p] = src.px[s];
+  dst.py[p] = src.py[s];
+  dst.r[p] = r;
+  dst.id[p] = id;
   if (src.ax) {
-    dst.ax[k] = src.ax[s];
-    dst.ay[k] = src.ay[s];
+    dst.ax[p] = src.ax[s];
+    dst.ay[p] = src.ay[s];
   }
+}
+
+// The counting sort's last step, fused with the gather. Slot m of cell c holds some particle
+// s of c; s's place is c's start + the number of c's particles that came before s in the old
+// order, so the new order is the one a stable sort gives, whatever the atomics did.
+__global__ void k_place(std::uint32_t n, const std::uint32_t* __restrict__ key,
+                        const std::uint32_t* __restrict__ start,
+                        const std::uint32_t* __restrict__ slot, StatePtrs src, StatePtrs dst,
+                        float4* __restrict__ pack, std::uint32_t* __restrict__ key_sorted) {
+  const std::uint32_t m = blockIdx.x * blockDim.x + threadIdx.x;
+  if (m >= n) return;
+  const std::uint32_t s = slot[m];
+  const std::uint32_t c = key[s];
+  const std::uint32_t b = start[c], e = start[c + 1];
+  std::uint32_t p = b;
+  for (std::uint32_t j = b; j < e; ++j) p += slot[j] < s ? 1u : 0u;
+  key_sorted[p] = c;
+  gather_one(p, s, src, dst, pack);
+}
+
+// The reference order (CUB's radix sort): dst[k] = src[idx[k]], and each cell's start
+// (start[c] = the first k with key[k] >= c, start[cells] = n) from the sorted keys.
+__global__ void k_reorder(std::uint32_t n, std::uint32_t cells,
+                          const std::uint32_t* __restrict__ key,
+                          const std::uint32_t* __restrict__ idx, StatePtrs src, StatePtrs dst,
+                          float4* __restrict__ pack, std::uint32_t* __restrict__ start) {
+  const std::uint32_t k = blockIdx.x * blockDim.x + threadIdx.x;
+  if (k >= n) return;
+  gather_one(k, idx[k], src, dst, pack);
   const std::uint32_t c = key[k];
-  if (k == 0 || key[k - 1] != c) range[c].x = k;
-  if (k + 1 == n || key[k + 1] != c) range[c].y = k + 1;
+  if (k == 0 || key[k - 1] != c) {  // k starts c and the empty cells before it
+    for (std::uint32_t q = k == 0 ? 0u : key[k - 1] + 1u; q <= c; ++q) start[q] = k;
+  }
+  if (k + 1 == n)
+    for (std::uint32_t q = c + 1; q <= cells; ++q) start[q] = n;
 }
 
 // One Jacobi pass over the sorted state: particle k against the 3×3 cells around the cell
@@ -278,7 +324,8 @@ __global__ void k_reorder(std::uint32_t n, const std::uint32_t* __restrict__ key
 // after the boundary, px, py.
 template <bool kLast>
 __global__ void __launch_bounds__(1024) k_grid_pass(SubstepParams sp, DevGrid g, std::uint32_t n,
-                            const std::uint32_t* __restrict__ key, const uint2* __restrict__ range,
+                            const std::uint32_t* __restrict__ key,
+                            const std::uint32_t* __restrict__ start,
                             const float4* __restrict__ in, float4* __restrict__ out,
                             float* __restrict__ ox, float* __restrict__ oy,
                             float* __restrict__ px, float* __restrict__ py) {
@@ -293,15 +340,8 @@ __global__ void __launch_bounds__(1024) k_grid_pass(SubstepParams sp, DevGrid g,
   float sx = 0.0f, sy = 0.0f;
   for (int yy = max(cy - 1, 0); yy <= min(cy + 1, g.rows - 1); ++yy) {
     const std::uint32_t row = static_cast<std::uint32_t>(yy) * static_cast<std::uint32_t>(g.cols);
-    std::uint32_t j0 = 0xffffffffu, j1 = 0;
-    for (int xx = x0; xx <= x1; ++xx) {
-      const uint2 rg = range[row + static_cast<std::uint32_t>(xx)];
-      if (rg.y > rg.x) {
-        j0 = min(j0, rg.x);
-        j1 = max(j1, rg.y);
-      }
-    }
-    for (std::uint32_t j = j0; j < j1; ++j) {
+    const std::uint32_t j1 = start[row + static_cast<std::uint32_t>(x1) + 1u];
+    for (std::uint32_t j = start[row + static_cast<std::uint32_t>(x0)]; j < j1; ++j) {
       if (j == k) continue;
       const float4 o = in[j];
       float pxa, pya;
@@ -674,21 +714,24 @@ class GridGpu final : public GpuSolverBase {
     const SubstepParams sp = make_substep_params(def);
     const DevGrid g = dev_grid(grid);
     const std::size_t cells = grid.cells();
-    if (cells > range_.capacity()) {  // at a grid change only
-      DeviceBuffer<uint2> fresh;
-      if (Status s = fresh.reserve(cells); !s) return s;
-      range_.swap(fresh);
+    if (cells + 1 > start_.capacity()) {  // at a grid change only
+      DeviceBuffer<std::uint32_t> fresh_start, fresh_count;
+      if (Status s = fresh_start.reserve(cells + 1); !s) return s;
+      if (Status s = fresh_count.reserve(cells + 1); !s) return s;
+      start_.swap(fresh_start);
+      count_.swap(fresh_count);
     }
     int bits = 1;
     while (bits < 32 && (std::size_t{1} << bits) < cells) ++bits;
-    if (Status s = sort_storage(bits); !s) return s;
+    const bool radix = def.reference_kernels;
+    if (Status s = sort_storage(radix, bits, cells); !s) return s;
     if (!stream_) SPATIA_CUDA_TRY(cudaStreamCreate(&stream_));
     // A frame is some 60 launches; at a million particles and below their overhead is a
     // good part of it, so an even number of substeps (which leaves the buffers where they
     // started) is captured once into a CUDA graph and replayed while nothing changes.
     // Profiling needs events between the groups, so it launches them one by one.
     if (profile || count % 2 != 0) {
-      if (Status s = enqueue(def, sp, g, cells, bits, count, profile); !s) return s;
+      if (Status s = enqueue(def, sp, g, cells, radix, bits, count, profile); !s) return s;
     } else {
       GraphKey key;
       std::memset(&key, 0, sizeof key);  // padding too: keys are compared bytewise
@@ -700,15 +743,16 @@ class GridGpu final : public GpuSolverBase {
       key.block = def.gpu_block_size;
       key.iterations = def.iterations;
       key.bits = bits;
+      key.radix = radix;
       key.forces = forces_;
       key.state_x = state_.x.data();
       key.alt_x = alt_.x.data();
       key.pack = pack_[0].data();
-      key.range = range_.data();
+      key.start = start_.data();
       if (!graph_exec_ || std::memcmp(&key, &graph_key_, sizeof key) != 0) {
         drop_graph();
         SPATIA_CUDA_TRY(cudaStreamBeginCapture(stream_, cudaStreamCaptureModeThreadLocal));
-        Status queued = enqueue(def, sp, g, cells, bits, count, false);
+        Status queued = enqueue(def, sp, g, cells, radix, bits, count, false);
         cudaGraph_t graph = nullptr;
         const cudaError_t ended = cudaStreamEndCapture(stream_, &graph);
         if (!queued) {
@@ -729,14 +773,15 @@ class GridGpu final : public GpuSolverBase {
     const double nd = static_cast<double>(n_);
     const double f = forces_ ? 8.0 : 0.0;
     static const char* const names[] = {"integrate_key", "sort", "reorder", "grid_pass"};
-    // The fewest bytes each must move: integrate_key reads 16 (+8), writes 16 + key + idx;
-    // the sort reads and writes (key, idx) once; reorder reads keys, idx and the state
-    // (28 (+8)), writes px, py, r, id (+8), the packed float4 and the cell ranges; a pass
-    // reads key and a float4 and writes a float4 (the last x, y, and px, py after reading
-    // them).
-    const double bytes[] = {nd * (16.0 + f + 24.0), nd * 16.0,
-                            nd * (8.0 + 28.0 + f + 16.0 + f + 16.0) +
-                                static_cast<double>(cells) * 16.0,
+    // The fewest bytes each must move: integrate_key reads 16 (+8), writes 16 + key + idx
+    // (and counts into the cells); the sort reads and writes (key, idx) once (the counting
+    // sort: the counts zeroed, read and the starts written, key, rank and the slot); reorder
+    // reads keys, the order and the state (28 (+8)), writes px, py, r, id (+8), the packed
+    // float4 and the key (the radix path: the cell starts); a pass reads key and a float4
+    // and writes a float4 (the last x, y, and px, py after reading them).
+    const double cd = static_cast<double>(cells);
+    const double bytes[] = {nd * (16.0 + f + 24.0), radix ? nd * 16.0 : cd * 12.0 + nd * 12.0,
+                            nd * (8.0 + 28.0 + f + 16.0 + f + 16.0) + (radix ? cd * 4.0 : 0.0),
                             nd * (def.iterations * 36.0 + 16.0 - 8.0)};
     return prof_.collect(st, names, bytes);
   }
@@ -745,31 +790,48 @@ class GridGpu final : public GpuSolverBase {
   // The launches of `count` substeps, on stream_. The host-side buffer swaps happen here as
   // the launches are queued, so a capture records the same sequence.
   Status enqueue(const WorldDef& def, const SubstepParams& sp, const DevGrid& g,
-                 std::size_t cells, int bits, int count, bool profile) {
+                 std::size_t cells, bool radix, int bits, int count, bool profile) {
     const auto n = static_cast<std::uint32_t>(n_);
+    const auto nc = static_cast<std::uint32_t>(cells);
     const int bs = def.gpu_block_size;
     const unsigned nb = grid_blocks(n_, bs);
     for (int s = 0; s < count; ++s) {
       prof_.begin(profile, 0);
+      if (!radix) SPATIA_CUDA_TRY(cudaMemsetAsync(count_.data(), 0, (cells + 1) * sizeof(std::uint32_t), stream_));
       k_integrate_key<<<nb, bs, 0, stream_>>>(sp, g, n, state_.x.data(), state_.y.data(),
                                               state_.px.data(), state_.py.data(),
                                               forces_ ? state_.ax.data() : nullptr,
                                               forces_ ? state_.ay.data() : nullptr, key_.data(),
-                                              idx_.data());
+                                              idx_.data(), radix ? nullptr : count_.data());
       SPATIA_CUDA_LAUNCHED("k_integrate_key");
       prof_.end(profile);
       prof_.begin(profile, 1);
       std::size_t temp_bytes = temp_.capacity();
-      SPATIA_CUDA_TRY(cub::DeviceRadixSort::SortPairs(temp_.data(), temp_bytes, key_.data(),
-                                                      key_sorted_.data(), idx_.data(),
-                                                      idx_sorted_.data(), n_, 0, bits, stream_));
+      if (radix) {
+        SPATIA_CUDA_TRY(cub::DeviceRadixSort::SortPairs(temp_.data(), temp_bytes, key_.data(),
+                                                        key_sorted_.data(), idx_.data(),
+                                                        idx_sorted_.data(), n_, 0, bits, stream_));
+      } else {
+        // count_[cells] stays 0, so start_[cells] = n.
+        SPATIA_CUDA_TRY(cub::DeviceScan::ExclusiveSum(temp_.data(), temp_bytes, count_.data(),
+                                                      start_.data(), cells + 1, stream_));
+        k_scatter<<<nb, bs, 0, stream_>>>(n, key_.data(), idx_.data(), start_.data(),
+                                          idx_sorted_.data());
+        SPATIA_CUDA_LAUNCHED("k_scatter");
+      }
       prof_.end(profile);
       prof_.begin(profile, 2);
-      SPATIA_CUDA_TRY(cudaMemsetAsync(range_.data(), 0, cells * sizeof(uint2), stream_));
-      k_reorder<<<nb, bs, 0, stream_>>>(n, key_sorted_.data(), idx_sorted_.data(),
+      if (radix) {
+        k_reorder<<<nb, bs, 0, stream_>>>(n, nc, key_sorted_.data(), idx_sorted_.data(),
+                                          state_.ptrs(forces_), alt_.ptrs(forces_),
+                                          pack_[0].data(), start_.data());
+        SPATIA_CUDA_LAUNCHED("k_reorder");
+      } else {
+        k_place<<<nb, bs, 0, stream_>>>(n, key_.data(), start_.data(), idx_sorted_.data(),
                                         state_.ptrs(forces_), alt_.ptrs(forces_),
-                                        pack_[0].data(), range_.data());
-      SPATIA_CUDA_LAUNCHED("k_reorder");
+                                        pack_[0].data(), key_sorted_.data());
+        SPATIA_CUDA_LAUNCHED("k_place");
+      }
       swap_states();
       prof_.end(profile);
       prof_.begin(profile, 3);
@@ -777,7 +839,7 @@ class GridGpu final : public GpuSolverBase {
         const float4* in = pack_[it % 2].data();
         float4* out = pack_[(it + 1) % 2].data();
         auto kernel = it + 1 == def.iterations ? k_grid_pass<true> : k_grid_pass<false>;
-        kernel<<<nb, bs, 0, stream_>>>(sp, g, n, key_sorted_.data(), range_.data(), in, out,
+        kernel<<<nb, bs, 0, stream_>>>(sp, g, n, key_sorted_.data(), start_.data(), in, out,
                                        state_.x.data(), state_.y.data(), state_.px.data(),
                                        state_.py.data());
         SPATIA_CUDA_LAUNCHED("k_grid_pass");
@@ -792,8 +854,8 @@ class GridGpu final : public GpuSolverBase {
     DevGrid g;
     std::size_t n, cells;
     int count, block, iterations, bits;
-    bool forces;
-    const void *state_x, *alt_x, *pack, *range;
+    bool radix, forces;
+    const void *state_x, *alt_x, *pack, *start;
   };
   void drop_graph() {
     if (graph_exec_) cudaGraphExecDestroy(graph_exec_);
@@ -806,28 +868,36 @@ class GridGpu final : public GpuSolverBase {
       if (Status s = b.reserve(cap); !s) return s;
     for (auto* b : {&key_, &idx_, &key_sorted_, &idx_sorted_})
       if (Status s = b->reserve(cap); !s) return s;
-    sort_bits_ = -1;  // the sort's scratch depends on n
+    sort_n_ = 0;  // the sort's scratch depends on n
     return {};
   }
   std::size_t extra_bytes() const override {
-    return alt_.bytes() + pack_[0].bytes() + pack_[1].bytes() + key_.bytes() + idx_.bytes() + key_sorted_.bytes() +
-           idx_sorted_.bytes() + range_.bytes() + temp_.bytes();
+    return alt_.bytes() + pack_[0].bytes() + pack_[1].bytes() + key_.bytes() + idx_.bytes() +
+           key_sorted_.bytes() + idx_sorted_.bytes() + start_.bytes() + count_.bytes() +
+           temp_.bytes();
   }
   DevState* spare() override { return &alt_; }  // alt_ is free between steps
 
-  // CUB's scratch for sorting cap_ pairs on `bits` bits; sized on upload or a grid change.
-  Status sort_storage(int bits) {
-    if (bits == sort_bits_ && sort_n_ == cap_) return {};
+  // CUB's scratch: for sorting cap_ pairs on `bits` bits (the reference order), or for
+  // scanning cells + 1 counts; sized on upload or a grid change.
+  Status sort_storage(bool radix, int bits, std::size_t cells) {
+    const std::size_t what = radix ? static_cast<std::size_t>(bits) : ~cells;
+    if (what == sort_what_ && sort_n_ == cap_) return {};
     std::size_t need = 0;
-    SPATIA_CUDA_TRY(cub::DeviceRadixSort::SortPairs(nullptr, need, key_.data(),
-                                                    key_sorted_.data(), idx_.data(),
-                                                    idx_sorted_.data(), cap_, 0, bits));
+    if (radix) {
+      SPATIA_CUDA_TRY(cub::DeviceRadixSort::SortPairs(nullptr, need, key_.data(),
+                                                      key_sorted_.data(), idx_.data(),
+                                                      idx_sorted_.data(), cap_, 0, bits));
+    } else {
+      SPATIA_CUDA_TRY(cub::DeviceScan::ExclusiveSum(nullptr, need, count_.data(), start_.data(),
+                                                    cells + 1));
+    }
     if (need > temp_.capacity()) {
       DeviceBuffer<unsigned char> fresh;
       if (Status s = fresh.reserve(need); !s) return s;
       temp_.swap(fresh);
     }
-    sort_bits_ = bits;
+    sort_what_ = what;
     sort_n_ = cap_;
     return {};
   }
@@ -846,10 +916,13 @@ class GridGpu final : public GpuSolverBase {
 
   DevState alt_;
   DeviceBuffer<float4> pack_[2];  // (x, y, r, id) in cell order, the passes' input and output
-  DeviceBuffer<std::uint32_t> key_, idx_, key_sorted_, idx_sorted_;
-  DeviceBuffer<uint2> range_;
+  // key_: each particle's cell; idx_: its rank in the cell (counting sort) or its index
+  // (radix sort); idx_sorted_: the scatter's slots (or the radix sort's order);
+  // key_sorted_: the cells in the new order; start_[c]: where cell c begins, cells + 1 of
+  // them; count_: the cells' counts.
+  DeviceBuffer<std::uint32_t> key_, idx_, key_sorted_, idx_sorted_, start_, count_;
   DeviceBuffer<unsigned char> temp_;
-  int sort_bits_ = -1;
+  std::size_t sort_what_ = 0;
   std::size_t sort_n_ = 0;
   cudaStream_t stream_ = nullptr;
   cudaGraphExec_t graph_exec_ = nullptr;
