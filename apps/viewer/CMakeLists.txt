@@ -18,6 +18,7 @@ target_compile_options(spatia_imgui_backends PRIVATE -include epoxy/gl.h)
 add_library(spatia_viewer OBJECT
   viewer.cpp
   gl_util.cpp
+  particle_renderer.cpp
   scenes/particles_scene.cpp)
 target_include_directories(spatia_viewer PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(spatia_viewer PUBLIC spatia_particles spatia_scenes spatia_imgui_backends

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "../gl_util.hpp"
+#include "../particle_renderer.hpp"
 #include "../viewer.hpp"
 #include "spatia/core/thread_pool.hpp"
 #include "spatia/core/timer.hpp"
@@ -25,49 +26,6 @@ namespace spatia::viewer {
 namespace {
 
 using particles::Backend;
-
-constexpr const char* kVertex = R"(#version 330 core
-layout(location = 0) in vec2 corner;     // unit quad, [-1, 1]^2
-layout(location = 1) in vec4 particle;   // x, y, r, colour value in [0, 1]
-uniform vec2 scale;                      // world -> clip
-uniform vec2 offset;
-uniform float min_r;                     // world units of ~0.7 px, so tiny particles stay visible
-out vec2 v_corner;
-out float v_value;
-void main() {
-  float r = max(particle.z, min_r);
-  v_corner = corner;
-  v_value = particle.w;
-  gl_Position = vec4((particle.xy + corner * r) * scale + offset, 0.0, 1.0);
-}
-)";
-
-constexpr const char* kFragment = R"(#version 330 core
-in vec2 v_corner;
-in float v_value;
-uniform int palette;                     // 0: speed (blue -> yellow -> red), 1: cell (hashed hues), 2: flat
-out vec4 colour;
-vec3 speed_colour(float t) {
-  vec3 a = vec3(0.15, 0.35, 0.95), b = vec3(0.95, 0.85, 0.25), c = vec3(0.95, 0.25, 0.15);
-  return t < 0.5 ? mix(a, b, t * 2.0) : mix(b, c, t * 2.0 - 1.0);
-}
-vec3 hue(float h) {
-  vec3 k = clamp(abs(fract(h + vec3(0.0, 2.0 / 3.0, 1.0 / 3.0)) * 6.0 - 3.0) - 1.0, 0.0, 1.0);
-  return mix(vec3(0.35), k, 0.75);
-}
-void main() {
-  float d = length(v_corner);
-  float edge = fwidth(d);
-  float alpha = 1.0 - smoothstep(1.0 - edge, 1.0, d);
-  if (alpha <= 0.0) discard;
-  if (palette == 2) {
-    colour = vec4(vec3(v_value), alpha);
-    return;
-  }
-  vec3 base = palette == 0 ? speed_colour(clamp(v_value, 0.0, 1.0)) : hue(v_value);
-  colour = vec4(base * (0.85 + 0.15 * (1.0 - d)), alpha);
-}
-)";
 
 struct Options {
   std::string scene = "seed";
@@ -121,23 +79,7 @@ class ParticlesScene final : public Scene {
     world_def_.grid_cols = world_def_.grid_rows = o_.grid;
     world_def_.substeps = o_.substeps;
     if (Status s = reset(); !s) return s;
-    auto program = make_program("particles", kVertex, kFragment);
-    if (!program) return program.error();
-    program_ = Program(*program);
-    vao_ = make_vertex_array();
-    quad_ = make_buffer();
-    instances_ = make_buffer();
-    glBindVertexArray(vao_.get());
-    const float quad[] = {-1, -1, 1, -1, -1, 1, 1, 1};
-    glBindBuffer(GL_ARRAY_BUFFER, quad_.get());
-    glBufferData(GL_ARRAY_BUFFER, sizeof quad, quad, GL_STATIC_DRAW);
-    glEnableVertexAttribArray(0);
-    glVertexAttribPointer(0, 2, GL_FLOAT, GL_FALSE, 0, nullptr);
-    glBindBuffer(GL_ARRAY_BUFFER, instances_.get());
-    glEnableVertexAttribArray(1);
-    glVertexAttribPointer(1, 4, GL_FLOAT, GL_FALSE, 0, nullptr);
-    glVertexAttribDivisor(1, 1);
-    glBindVertexArray(0);
+    if (Status st = renderer_.init(); !st) return st;
     return {};
   }
 
@@ -287,12 +229,7 @@ class ParticlesScene final : public Scene {
     }
   }
 
-  void release() override {
-    program_ = Program();
-    vao_ = VertexArray();
-    quad_ = Buffer();
-    instances_ = Buffer();
-  }
+  void release() override { renderer_.release(); }
 
   nlohmann::json summary() const override {
     const particles::StateStats s = particles::state_stats(world());
@@ -351,20 +288,13 @@ class ParticlesScene final : public Scene {
   // World -> clip: the world's bounds fit the window, aspect kept, zoom about the centre.
   void view_transform(const FrameInfo& f) {
     if (f.scroll != 0.0f) zoom_ = std::clamp(zoom_ * std::pow(1.15f, f.scroll), 0.2f, 50.0f);
-    const Box2 b = world().def().bounds;
-    const float aspect = static_cast<float>(f.width) / static_cast<float>(f.height);
-    const float half = 0.5f * std::max(b.width() / aspect, b.height()) * 1.04f / zoom_;
-    scale_x_ = 1.0f / (half * aspect);
-    scale_y_ = 1.0f / half;
-    off_x_ = -0.5f * (b.lo.x + b.hi.x) * scale_x_;
-    off_y_ = -0.5f * (b.lo.y + b.hi.y) * scale_y_;
-    px_per_unit_ = 0.5f * scale_y_ * static_cast<float>(f.height);
+    view_ = View2::fit(world().def().bounds, f.width, f.height, zoom_);
   }
 
   Vec2 to_world(const FrameInfo& f, double mx, double my) const {
     const float cx = static_cast<float>(2.0 * mx / f.width - 1.0);
     const float cy = static_cast<float>(1.0 - 2.0 * my / f.height);
-    return {(cx - off_x_) / scale_x_, (cy - off_y_) / scale_y_};
+    return {(cx - view_.off_x) / view_.scale_x, (cy - view_.off_y) / view_.scale_y};
   }
 
   // Push (left) or pull (right) the particles within tool_r_ of the cursor through their
@@ -391,43 +321,15 @@ class ParticlesScene final : public Scene {
 
   void draw(const FrameInfo& f) {
     const particles::World& w = world();
-    const particles::ParticleArrays& p = w.particles();  // copies back from a GPU backend
-    const std::size_t n = p.size();
-    instance_data_.resize(n * 4);
-    const float inv_vmax = 1.0f / (w.def().max_speed * w.h());
-    const Box2 b = w.def().bounds;
-    const float cw = static_cast<float>(w.grid_cols()) / b.width();
-    const float ch = static_cast<float>(w.grid_rows()) / b.height();
-    for (std::size_t i = 0; i < n; ++i) {
-      float v;
-      if (palette_ == 0) {
-        const float vx = p.x[i] - p.px[i], vy = p.y[i] - p.py[i];
-        v = std::sqrt(vx * vx + vy * vy) * inv_vmax;
-      } else {
-        const auto cx = static_cast<unsigned>(std::clamp((p.x[i] - b.lo.x) * cw, 0.0f, 1e6f));
-        const auto cy = static_cast<unsigned>(std::clamp((p.y[i] - b.lo.y) * ch, 0.0f, 1e6f));
-        v = static_cast<float>(((cx * 73856093u) ^ (cy * 19349663u)) % 997u) / 997.0f;
-      }
-      float* q = &instance_data_[i * 4];
-      q[0] = p.x[i];
-      q[1] = p.y[i];
-      q[2] = p.r[i];
-      q[3] = v;
-    }
-    glEnable(GL_BLEND);
-    glBlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
-    glUseProgram(program_.get());
-    glUniform2f(glGetUniformLocation(program_.get(), "scale"), scale_x_, scale_y_);
-    glUniform2f(glGetUniformLocation(program_.get(), "offset"), off_x_, off_y_);
-    glUniform1f(glGetUniformLocation(program_.get(), "min_r"), 0.7f / px_per_unit_);
-    glBindVertexArray(vao_.get());
+    renderer_.pack(w, static_cast<Palette>(palette_), *pool_);
     // The container, a shade lighter than the background: a clear inside the box's pixels,
     // or one flat disc for a circle.
     const float shade = 0.16f;
+    const Box2 b = w.def().bounds;
     if (w.def().container == particles::Container::box) {
       const auto px = [&](float wx, float wy, int& ox, int& oy) {
-        ox = static_cast<int>(std::lround((wx * scale_x_ + off_x_ + 1.0f) * 0.5f * static_cast<float>(f.width)));
-        oy = static_cast<int>(std::lround((wy * scale_y_ + off_y_ + 1.0f) * 0.5f * static_cast<float>(f.height)));
+        ox = static_cast<int>(std::lround((wx * view_.scale_x + view_.off_x + 1.0f) * 0.5f * static_cast<float>(f.width)));
+        oy = static_cast<int>(std::lround((wy * view_.scale_y + view_.off_y + 1.0f) * 0.5f * static_cast<float>(f.height)));
       };
       int x0, y0, x1, y1;
       px(b.lo.x, b.lo.y, x0, y0);
@@ -437,20 +339,12 @@ class ParticlesScene final : public Scene {
       glClearColor(shade, shade, shade * 1.1f, 1.0f);
       glClear(GL_COLOR_BUFFER_BIT);
       glDisable(GL_SCISSOR_TEST);
+      renderer_.draw(view_, static_cast<Palette>(palette_));
     } else {
       const float disc[4] = {0.5f * (b.lo.x + b.hi.x), 0.5f * (b.lo.y + b.hi.y),
                              0.5f * std::min(b.width(), b.height()), shade};
-      glBindBuffer(GL_ARRAY_BUFFER, instances_.get());
-      glBufferData(GL_ARRAY_BUFFER, sizeof disc, disc, GL_STREAM_DRAW);
-      glUniform1i(glGetUniformLocation(program_.get(), "palette"), 2);
-      glDrawArraysInstanced(GL_TRIANGLE_STRIP, 0, 4, 1);
+      renderer_.draw(view_, static_cast<Palette>(palette_), disc);
     }
-    glBindBuffer(GL_ARRAY_BUFFER, instances_.get());
-    glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(instance_data_.size() * sizeof(float)),
-                 instance_data_.data(), GL_STREAM_DRAW);
-    glUniform1i(glGetUniformLocation(program_.get(), "palette"), palette_);
-    glDrawArraysInstanced(GL_TRIANGLE_STRIP, 0, 4, static_cast<GLsizei>(n));
-    glBindVertexArray(0);
   }
 
   Options o_;
@@ -481,11 +375,8 @@ class ParticlesScene final : public Scene {
   double draw_ms_ = 0.0;
   std::string message_;
   float zoom_ = 1.0f;
-  float scale_x_ = 1.0f, scale_y_ = 1.0f, off_x_ = 0.0f, off_y_ = 0.0f, px_per_unit_ = 1.0f;
-  std::vector<float> instance_data_;
-  Program program_;
-  VertexArray vao_;
-  Buffer quad_, instances_;
+  View2 view_;
+  ParticleRenderer renderer_;
 };
 
 }  // namespace
