@@ -29,3 +29,10 @@ if(SPATIA_BUILD_ISO)
   target_sources(spatia_viewer PRIVATE scenes/iso_scene.cpp)
   target_link_libraries(spatia_viewer PUBLIC spatia_iso)
 endif()
+
+# The drawing benchmark: the particle renderer in an EGL context, no window, no GLFW, so it
+# runs on GPU machines without a display.
+add_executable(bench_draw bench_draw.cpp particle_renderer.cpp gl_util.cpp)
+target_include_directories(bench_draw PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(bench_draw PRIVATE spatia_particles spatia_scenes PkgConfig::EPOXY
+  PkgConfig::STB fmt::fmt CLI11::CLI11 spatia_warnings)
