@@ -44,10 +44,11 @@ if(SPATIA_BUILD_VIEWER)
   spatia_test(test_viewer viewer/test_viewer.cpp)
   target_compile_definitions(test_viewer PRIVATE SPATIA_EXE="$<TARGET_FILE:spatia>"
                                                  SPATIA_TEST_TMP="${CMAKE_BINARY_DIR}/test_tmp"
-                                                 SPATIA_XVFB_RUN="${SPATIA_XVFB_RUN}")
+                                                 SPATIA_XVFB_RUN="${SPATIA_XVFB_RUN}"
+                                                 SPATIA_BENCH_DRAW="$<TARGET_FILE:bench_draw>")
   target_link_libraries(test_viewer PRIVATE nlohmann_json::nlohmann_json PkgConfig::STB)
   target_include_directories(test_viewer PRIVATE ${PROJECT_SOURCE_DIR}/tests)
-  add_dependencies(test_viewer spatia)
+  add_dependencies(test_viewer spatia bench_draw)
 endif()
 
 if(SPATIA_BUILD_ISO)

@@ -8,7 +8,8 @@
 // FPS of drawing = 1000 / (pack + draw) ms: what the viewer's frame rate is with the physics
 // on its own step. Prints one row per N (and --csv); --png writes the last frame.
 //
-//   bench_draw [--n 100000,1000000] [--frames 120] [--size 1920x1080] [--backend grid]
+//   bench_draw [--n 100000,1000000] [--frames 120] [--size 1920x1080] [--scene uniform]
+//              [--backend grid]
 //              [--threads T] [--step] [--csv F] [--png F]
 #include <CLI/CLI.hpp>
 #include <epoxy/egl.h>
@@ -120,6 +121,7 @@ struct Args {
   int frames = 120;
   std::string size = "1920x1080";
   std::string backend = "grid";
+  std::string scene = "uniform";
   int threads = 0;
   bool step = false;
   std::string csv, png;
@@ -149,6 +151,11 @@ int run(const Args& a) {
   }
   if (a.frames < 1) {
     fmt::print(stderr, "bench_draw: --frames: {} must be >= 1\n", a.frames);
+    return 2;
+  }
+  auto scene_kind = scenes::parse_particle_scene(a.scene);
+  if (!scene_kind) {
+    fmt::print(stderr, "bench_draw: --scene: {}\n", scene_kind.error().message);
     return 2;
   }
   auto backend = particles::parse_backend(a.backend);
@@ -192,7 +199,7 @@ int run(const Args& a) {
              "pack_ms", "draw_ms", "draw_fps");
   for (std::size_t n : a.n) {
     scenes::ParticleSceneDef sd;
-    sd.scene = scenes::ParticleScene::uniform;
+    sd.scene = *scene_kind;
     sd.n = n;
     sd.scale_world = true;
     particles::WorldDef wd = particles::default_world_def();
@@ -271,6 +278,7 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(std::size_t{1}, std::size_t{100000000}));
   app.add_option("--frames", a.frames, "Timed frames per N")->capture_default_str();
   app.add_option("--size", a.size, "Framebuffer size, WxH")->capture_default_str();
+  app.add_option("--scene", a.scene, "seed, lattice, uniform or clustered")->capture_default_str();
   app.add_option("--backend", a.backend, "Physics backend (only with --step)")->capture_default_str();
   app.add_option("--threads", a.threads, "CPU threads for packing and physics (0 = all)");
   app.add_flag("--step", a.step, "Step the physics every frame too (timed apart)");

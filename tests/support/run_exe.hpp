@@ -22,13 +22,13 @@ struct Outcome {
   std::string err;  // stderr
 };
 
-// Runs `prefix SPATIA_EXE args` through the shell.
-inline Outcome run_with(const std::string& prefix, const std::string& args) {
+// Runs `command args` through the shell.
+inline Outcome run_command(const std::string& command, const std::string& args) {
   fs::create_directories(SPATIA_TEST_TMP);
   // ctest runs each test in its own process, in parallel: one stderr file per process.
   const std::string err_path =
       std::string(SPATIA_TEST_TMP) + "/stderr." + std::to_string(getpid()) + ".txt";
-  const std::string cmd = prefix + std::string(SPATIA_EXE) + " " + args + " 2>" + err_path;
+  const std::string cmd = command + " " + args + " 2>" + err_path;
   Outcome r;
   FILE* p = popen(cmd.c_str(), "r");
   if (!p) return r;
@@ -42,6 +42,11 @@ inline Outcome run_with(const std::string& prefix, const std::string& args) {
   ss << e.rdbuf();
   r.err = ss.str();
   return r;
+}
+
+// Runs `prefix SPATIA_EXE args` through the shell.
+inline Outcome run_with(const std::string& prefix, const std::string& args) {
+  return run_command(prefix + std::string(SPATIA_EXE), args);
 }
 
 inline std::string write(const std::string& name, const std::string& text) {

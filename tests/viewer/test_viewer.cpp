@@ -119,6 +119,36 @@ TEST(Viewer, iso_scene_draws_the_lit_surface_of_a_real_volume) {
   EXPECT_NE(bad.err.find("/etc/hostname"), std::string::npos) << bad.err;
 }
 
+// bench_draw draws with the viewer's renderer in an EGL context, no display (here Mesa's
+// software device): the picture holds the particles inside the world's box, nothing
+// outside it, and the table its row.
+TEST(Viewer, bench_draw_renders_headless_through_egl) {
+  const std::string png = std::string(SPATIA_TEST_TMP) + "/bench_draw." + std::to_string(getpid()) + ".png";
+  const std::string draw = "env -u DISPLAY -u WAYLAND_DISPLAY " + std::string(SPATIA_BENCH_DRAW);
+  Outcome o = run_command(draw, "--scene lattice --n 20000 --frames 3 --size 320x240 --png " + png);
+  ASSERT_EQ(o.code, 0) << o.err;
+  EXPECT_NE(o.out.find("GL_RENDERER"), std::string::npos) << o.out;
+  EXPECT_NE(o.out.find("     20000 "), std::string::npos) << o.out;
+  const Image im = load(png);
+  ASSERT_EQ(im.w, 320);
+  ASSERT_EQ(im.h, 240);
+  // The world's square fits the height, centred: x in about [45, 275], y in [5, 235]. The
+  // lattice of 20,000 touching particles at rest (blue) fills its bottom 60 rows, about 35
+  // px; the top and the margins left and right stay empty.
+  // Particles of 0.4 px are drawn at the smallest radius (0.7 px) and blend with the
+  // background (26, 26, 31) to a darker blue than in the window test.
+  auto bluish = [](int r, int, int b) { return b > 70 && b > r + 40; };
+  EXPECT_GT(fraction(im, 60, 205, 260, 230, bluish), 0.8) << "bottom band";
+  EXPECT_EQ(fraction(im, 60, 20, 260, 150, bluish), 0.0) << "top";
+  EXPECT_EQ(fraction(im, 0, 0, 35, 240, bluish), 0.0) << "left margin";
+  EXPECT_EQ(fraction(im, 285, 0, 320, 240, bluish), 0.0) << "right margin";
+  // Bad arguments: usage errors.
+  EXPECT_EQ(run_command(draw, "--size 10x10 --frames 1").code, 2);
+  EXPECT_EQ(run_command(draw, "--frames 0").code, 2);
+  EXPECT_EQ(run_command(draw, "--n 1000 --step --backend warp").code, 2);
+  EXPECT_EQ(run_command(draw, "--n 1000 --scene nowhere").code, 2);
+}
+
 TEST(Viewer, no_display_is_a_clear_error) {
   Outcome o = run_with("env -u DISPLAY -u WAYLAND_DISPLAY ", "view particles --frames 2");
   EXPECT_EQ(o.code, 2);
