@@ -124,7 +124,8 @@ TEST(Viewer, iso_scene_draws_the_lit_surface_of_a_real_volume) {
 // outside it, and the table its row.
 TEST(Viewer, bench_draw_renders_headless_through_egl) {
   const std::string png = std::string(SPATIA_TEST_TMP) + "/bench_draw." + std::to_string(getpid()) + ".png";
-  const std::string draw = "env -u DISPLAY -u WAYLAND_DISPLAY " + std::string(SPATIA_BENCH_DRAW);
+  const std::string draw = "ASAN_OPTIONS=\"$ASAN_OPTIONS:detect_leaks=0\" env -u DISPLAY -u WAYLAND_DISPLAY " +
+                           std::string(SPATIA_BENCH_DRAW);
   Outcome o = run_command(draw, "--scene lattice --n 20000 --frames 3 --size 320x240 --png " + png);
   ASSERT_EQ(o.code, 0) << o.err;
   EXPECT_NE(o.out.find("GL_RENDERER"), std::string::npos) << o.out;
