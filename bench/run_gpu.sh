@@ -3,7 +3,7 @@
 # benchmarks on the device machine (one H100; CMake, ninja and nvcc but no Debian -dev
 # packages, so the header-only libraries come from .device-deps/, made by
 # ../shared/tools/device-deps and carried with the call).
-#   bench/run_gpu.sh OUT [build] [test] [sanitize] [bench] [bench-quick]
+#   bench/run_gpu.sh OUT [build] [test] [sanitize] [bench-quick] [maxn] [bench]
 # Each phase logs to OUT/<phase>.log; results (CSV, tables) go to OUT too.
 set -uo pipefail
 out=${1:?usage: bench/run_gpu.sh OUT [phases...]}
@@ -70,6 +70,10 @@ if has bench-quick; then
   # grid-gpu's reference order (CUB radix sort) for comparison with the counting sort.
   bench quick_radix --scene seed --backend grid-gpu --n 100000,1000000,10000000 \
     --scale-world --sweep n --warmup 60 --frames 20 --kernels --reference-kernels
+fi
+
+if has maxn; then
+  bench maxn_grid_gpu --scene seed --backend grid-gpu --sweep maxn
 fi
 
 if has bench; then
