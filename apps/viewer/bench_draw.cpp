@@ -1,6 +1,6 @@
 // bench_draw.cpp — times the particle scene's drawing without a window or display, so that
 // it runs on a GPU machine that has neither: an OpenGL 3.3 core context from EGL (the first
-// EGL device that gives one, else Mesa's surfaceless platform), a framebuffer object of the
+// EGL device that gives one, else the surfaceless platform), a framebuffer object of the
 // window's size, and the viewer's own ParticleRenderer. Each frame, timed apart:
 //   step   one world step (physics; on a GPU backend the state stays on the device)
 //   pack   the particles read back (a GPU backend downloads) and packed into instance data
@@ -107,7 +107,7 @@ Status open_egl(Egl& egl) {
     EGLDisplay d = eglGetPlatformDisplayEXT(EGL_PLATFORM_SURFACELESS_MESA, EGL_DEFAULT_DISPLAY,
                                             nullptr);
     if (d != EGL_NO_DISPLAY && make_context(d, egl)) {
-      egl.platform = "EGL surfaceless (Mesa)";
+      egl.platform = "EGL surfaceless platform (EGL_MESA_platform_surfaceless)";
       return {};
     }
   }
