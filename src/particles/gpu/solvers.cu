@@ -745,10 +745,14 @@ class GridGpu final : public GpuSolverBase {
       key.bits = bits;
       key.radix = radix;
       key.forces = forces_;
-      key.state_x = state_.x.data();
-      key.alt_x = alt_.x.data();
-      key.pack = pack_[0].data();
-      key.start = start_.data();
+      // Every buffer the launches name: a graph replays raw pointers.
+      key.state = state_.ptrs(forces_);
+      key.alt = alt_.ptrs(forces_);
+      const void* buffers[] = {pack_[0].data(), pack_[1].data(), key_.data(), idx_.data(),
+                               key_sorted_.data(), idx_sorted_.data(), start_.data(),
+                               count_.data(), temp_.data()};
+      static_assert(sizeof buffers == sizeof key.buffers);
+      std::memcpy(key.buffers, buffers, sizeof buffers);
       if (!graph_exec_ || std::memcmp(&key, &graph_key_, sizeof key) != 0) {
         drop_graph();
         SPATIA_CUDA_TRY(cudaStreamBeginCapture(stream_, cudaStreamCaptureModeThreadLocal));
@@ -855,7 +859,8 @@ class GridGpu final : public GpuSolverBase {
     std::size_t n, cells;
     int count, block, iterations, bits;
     bool radix, forces;
-    const void *state_x, *alt_x, *pack, *start;
+    StatePtrs state, alt;
+    const void* buffers[9];
   };
   void drop_graph() {
     if (graph_exec_) cudaGraphExecDestroy(graph_exec_);
