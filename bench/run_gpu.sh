@@ -3,7 +3,8 @@
 # benchmarks on the device machine (one H100; CMake, ninja and nvcc but no Debian -dev
 # packages, so the header-only libraries come from .device-deps/, made by
 # ../shared/tools/device-deps and carried with the call).
-#   bench/run_gpu.sh OUT [build] [test] [sanitize] [bench-quick] [maxn] [bench]
+#   bench/run_gpu.sh OUT [build] [test] [sanitize] [bench-quick] [maxn] [curve] [sweeps] [bench]
+# (bench = maxn + curve + sweeps; each takes minutes: one phase a device call.)
 # Each phase logs to OUT/<phase>.log; results (CSV, tables) go to OUT too.
 set -uo pipefail
 out=${1:?usage: bench/run_gpu.sh OUT [phases...]}
@@ -72,22 +73,26 @@ if has bench-quick; then
     --scale-world --sweep n --warmup 60 --frames 20 --kernels --reference-kernels
 fi
 
-if has maxn; then
-  bench maxn_grid_gpu --scene seed --backend grid-gpu --sweep maxn
+if has maxn || has bench; then
+  # The headline: the largest N at 60 FPS with 8 substeps.
+  bench maxn_gpu --scene seed --backend grid-gpu,grid-gpu-slots,naive-gpu --sweep maxn
+  bench maxn_cpu --scene seed --backend grid,naive --threads "$(nproc)" --sweep maxn
 fi
 
-if has bench; then
+if has curve || has bench; then
   t=$(nproc)
-  # CPU vs GPU time per frame vs N (world scaled with N at the study's density).
+  # CPU vs GPU time per frame vs N (world scaled with N at the study's density). The CPU's
+  # largest worlds are poured on the GPU (--fill-on-gpu): the pour alone is over a thousand
+  # frames there; the timed frames run on the CPU.
   bench n_gpu --scene seed --backend grid-gpu,grid-gpu-slots,naive-gpu --threads "$t" \
     --n 10000,100000,1000000,4000000,10000000,16000000 --scale-world --sweep n --kernels
   bench n_cpu --scene seed --backend grid,naive --threads 1,"$t" --n 10000,100000,1000000 \
     --scale-world --sweep n --naive-max-n 30000
   bench n_cpu_big --scene seed --backend grid --threads "$t" --n 4000000,16000000 \
-    --scale-world --sweep n --warmup 10 --frames 3
-  # The headline: the largest N at 60 FPS with 8 substeps.
-  bench maxn_gpu --scene seed --backend grid-gpu,grid-gpu-slots,naive-gpu --threads "$t" --sweep maxn
-  bench maxn_cpu --scene seed --backend grid,naive --threads "$t" --sweep maxn
+    --scale-world --sweep n --warmup 10 --frames 3 --fill-on-gpu
+fi
+
+if has sweeps || has bench; then
   # Block size and cell/particle size ratio at 1M particles.
   bench block --scene seed --backend grid-gpu,grid-gpu-slots --n 1000000 --scale-world --sweep block
   bench ratio --scene seed --backend grid-gpu,grid-gpu-slots --n 1000000 --scale-world --sweep ratio

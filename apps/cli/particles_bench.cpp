@@ -57,6 +57,7 @@ struct BenchArgs {
   std::uint64_t seed = 1;
   int block = 256;       // GPU threads per block
   bool kernels = false;  // GPU: time each kernel group, report bytes against copy bandwidth
+  bool fill_on_gpu = false;  // CPU backends: pour and warm up on grid-gpu where there is one
   std::string kernels_csv;  // default: the CSV's name with _kernels
 };
 
@@ -76,6 +77,7 @@ struct RunSpec {
 
 struct RunResult {
   RunSpec spec;
+  Backend warmed_on = Backend::grid;
   int grid_cols = 0;
   int grid_rows = 0;
   double cell_over_d = 0;
@@ -123,7 +125,12 @@ Result<RunResult> run_one(const BenchArgs& a, const RunSpec& spec) {
   // GPU for a GPU backend), then switch to the backend under test and time it on that same
   // state. (Warming up the O(N²) backends themselves would cost minutes and measure
   // nothing more.)
-  const Backend warm = particles::is_gpu(spec.backend) ? Backend::grid_gpu : Backend::grid;
+  // --fill-on-gpu: CPU backends too, where a device is present (at millions of particles
+  // the pour takes a thousand frames and more; only the timed frames run on the CPU).
+  const bool on_gpu = particles::is_gpu(spec.backend) ||
+                      (a.fill_on_gpu && particles::backend_available(Backend::grid_gpu));
+  const Backend warm = on_gpu ? Backend::grid_gpu : Backend::grid;
+  r.warmed_on = warm;
   if (Status s = st->world.set_backend(warm); !s) return s.error();
   int fill = 0;
   while (st->emitting()) {
@@ -207,6 +214,7 @@ nlohmann::json to_json(const BenchArgs& a, const RunResult& r) {
           {"boundary_ms", r.phases.boundary_s * 1e3},
           {"scale_world", r.spec.scale_world},
           {"warmup", r.spec.warmup},
+          {"warmed_on", particles::backend_name(r.warmed_on)},
           {"frames", r.frames_timed}};
 }
 
@@ -220,7 +228,7 @@ const char* kCsvColumns[] = {"sweep",        "scene",        "backend",
                              "gpu_block",    "grid_overflow", "integrate_ms",
                              "broad_phase_ms",               "resolve_ms",
                              "boundary_ms",  "scale_world",  "warmup",
-                             "frames"};
+                             "frames",       "warmed_on"};
 
 std::string csv_cell(const nlohmann::json& v) {
   if (v.is_string()) return v.get<std::string>();
@@ -581,6 +589,8 @@ void add_particles_bench(CLI::App& group, std::function<int()>& run) {
   cmd->add_option("--seed", a->seed, "Random seed of the scene")->capture_default_str();
   cmd->add_flag("--json", a->json, "Print one JSON object per run instead of the table");
   cmd->add_flag("--quiet", a->quiet, "No progress bar");
+  cmd->add_flag("--fill-on-gpu", a->fill_on_gpu,
+                "Pour and warm up CPU backends on grid-gpu when a CUDA device is present");
   cmd->add_flag("--reference-kernels", a->reference_kernels,
                 "Use the reference loops instead of the fast ones (scalar instead of vector; "
                 "grid-gpu: radix sort instead of the counting sort)");

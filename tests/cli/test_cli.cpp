@@ -13,6 +13,7 @@
 #include <sstream>
 #include <string>
 
+#include "spatia/particles/backend.hpp"
 #include "support/run_exe.hpp"
 
 namespace {
@@ -136,6 +137,23 @@ TEST(Cli, bench_json_prints_one_object_per_run) {
   std::string header;
   std::getline(f, header);
   EXPECT_THAT(header, HasSubstr("particle_substeps_per_s"));
+}
+
+// CPU backends pour and warm up on the CPU grid unless --fill-on-gpu asks for grid-gpu,
+// which it gets exactly when the GPU backend is available (else it falls back, still runs).
+TEST(Cli, bench_fills_cpu_runs_on_the_gpu_only_when_asked_and_possible) {
+  const std::string common = "particles bench --scene seed --backend grid --threads 1 --n 500 "
+                             "--warmup 2 --frames 2 --sweep n --json --quiet --plot '' --csv ''";
+  Outcome plain = run(common);
+  ASSERT_EQ(plain.code, 0) << plain.err;
+  EXPECT_EQ(nlohmann::json::parse(plain.out).value("warmed_on", ""), "grid");
+  Outcome gpu = run(common + " --fill-on-gpu");
+  ASSERT_EQ(gpu.code, 0) << gpu.err;
+  const auto j = nlohmann::json::parse(gpu.out);
+  EXPECT_EQ(j.value("warmed_on", ""),
+            spatia::particles::backend_available(spatia::particles::Backend::grid_gpu) ? "grid-gpu"
+                                                                                : "grid");
+  EXPECT_EQ(j.value("backend", ""), "grid");
 }
 
 }  // namespace
