@@ -163,6 +163,11 @@ int run(const Args& a) {
     fmt::print(stderr, "bench_draw: --backend: {}\n", backend.error().message);
     return 2;
   }
+  if (!particles::backend_available(*backend)) {
+    fmt::print(stderr, "bench_draw: --backend: '{}' is not available here{}\n", a.backend,
+               particles::is_gpu(*backend) ? " (" + particles::gpu_device_text() + ")" : "");
+    return 2;
+  }
   if (a.threads < 0) {
     fmt::print(stderr, "bench_draw: --threads: {} must be >= 0\n", a.threads);
     return 2;

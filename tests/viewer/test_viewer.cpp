@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "spatia/particles/backend.hpp"
 #include "support/run_exe.hpp"
 
 namespace {
@@ -148,6 +149,11 @@ TEST(Viewer, bench_draw_renders_headless_through_egl) {
   EXPECT_EQ(run_command(draw, "--frames 0").code, 2);
   EXPECT_EQ(run_command(draw, "--n 1000 --step --backend warp").code, 2);
   EXPECT_EQ(run_command(draw, "--n 1000 --scene nowhere").code, 2);
+  if (!spatia::particles::backend_available(spatia::particles::Backend::grid_gpu)) {
+    Outcome gpu = run_command(draw, "--n 1000 --frames 1 --backend grid-gpu");
+    EXPECT_EQ(gpu.code, 2);
+    EXPECT_NE(gpu.err.find("grid-gpu"), std::string::npos) << gpu.err;
+  }
 }
 
 TEST(Viewer, no_display_is_a_clear_error) {
