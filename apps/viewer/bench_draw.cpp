@@ -89,8 +89,10 @@ bool make_context(EGLDisplay d, Egl& egl) {
 }
 
 Status open_egl(Egl& egl) {
-  if (epoxy_has_egl_extension(EGL_NO_DISPLAY, "EGL_EXT_device_enumeration") &&
-      epoxy_has_egl_extension(EGL_NO_DISPLAY, "EGL_EXT_platform_device")) {
+  // NVIDIA's EGL names EGL_EXT_device_base (enumeration + query in one), Mesa the parts.
+  const bool enumerate = epoxy_has_egl_extension(EGL_NO_DISPLAY, "EGL_EXT_device_enumeration") ||
+                         epoxy_has_egl_extension(EGL_NO_DISPLAY, "EGL_EXT_device_base");
+  if (enumerate && epoxy_has_egl_extension(EGL_NO_DISPLAY, "EGL_EXT_platform_device")) {
     EGLDeviceEXT devices[16];
     EGLint n = 0;
     if (eglQueryDevicesEXT(16, devices, &n)) {
