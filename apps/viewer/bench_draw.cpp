@@ -15,7 +15,6 @@
 #include <epoxy/egl.h>
 #include <epoxy/gl.h>
 #include <fmt/format.h>
-#include <stb_image_write.h>
 
 #include <algorithm>
 #include <cstdio>
@@ -134,16 +133,6 @@ double median(std::vector<double> v) {
   return v.empty() ? 0.0 : v[v.size() / 2];
 }
 
-Status write_png(const std::string& path, int w, int h) {
-  std::vector<unsigned char> px(static_cast<std::size_t>(w) * static_cast<std::size_t>(h) * 4);
-  glReadPixels(0, 0, w, h, GL_RGBA, GL_UNSIGNED_BYTE, px.data());
-  stbi_flip_vertically_on_write(1);
-  if (!stbi_write_png(path.c_str(), w, h, 4, px.data(), w * 4)) {
-    return Error{ErrorCode::io, fmt::format("{}: cannot write the PNG", path)};
-  }
-  return {};
-}
-
 int run(const Args& a) {
   int width = 0, height = 0;
   if (std::sscanf(a.size.c_str(), "%dx%d", &width, &height) != 2 || width < 16 || height < 16 ||
@@ -256,7 +245,7 @@ int run(const Args& a) {
                        pool.size(), width, height, a.frames, s, p, d, fps);
   }
   if (!a.png.empty()) {
-    if (Status s = write_png(a.png, width, height); !s) {
+    if (Status s = viewer::write_screenshot(a.png, width, height, GL_COLOR_ATTACHMENT0); !s) {
       fmt::print(stderr, "bench_draw: {}\n", s.error().message);
       return 1;
     }

@@ -1,10 +1,40 @@
 #include "gl_util.hpp"
 
 #include <fmt/format.h>
+#include <stb_image_write.h>
 
+#include <algorithm>
 #include <vector>
 
+#include "spatia/core/file_io.hpp"
+
 namespace spatia::viewer {
+
+Status write_screenshot(const std::string& path, int w, int h, GLenum read_buffer) {
+  std::vector<unsigned char> rgba(static_cast<std::size_t>(w) * static_cast<std::size_t>(h) * 4);
+  glPixelStorei(GL_PACK_ALIGNMENT, 1);
+  glReadBuffer(read_buffer);
+  glReadPixels(0, 0, w, h, GL_RGBA, GL_UNSIGNED_BYTE, rgba.data());
+  if (const GLenum e = glGetError(); e != GL_NO_ERROR) {
+    return Error{ErrorCode::internal, fmt::format("screenshot: glReadPixels failed (0x{:x})", e)};
+  }
+  // GL rows run bottom-up; PNG rows top-down.
+  const std::size_t row = static_cast<std::size_t>(w) * 4;
+  std::vector<unsigned char> flipped(rgba.size());
+  for (int y = 0; y < h; ++y) {
+    std::copy_n(rgba.data() + static_cast<std::size_t>(h - 1 - y) * row, row,
+                flipped.data() + static_cast<std::size_t>(y) * row);
+  }
+  for (std::size_t i = 3; i < flipped.size(); i += 4) flipped[i] = 255;  // opaque
+  std::string png;
+  auto sink = [](void* ctx, void* data, int size) {
+    static_cast<std::string*>(ctx)->append(static_cast<const char*>(data), static_cast<std::size_t>(size));
+  };
+  if (!stbi_write_png_to_func(sink, &png, w, h, 4, flipped.data(), static_cast<int>(row))) {
+    return Error{ErrorCode::internal, "screenshot: PNG encoding failed"};
+  }
+  return write_file_atomic(path, png);
+}
 
 namespace {
 Result<GLuint> compile(const char* name, GLenum type, const char* src) {

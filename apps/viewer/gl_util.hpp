@@ -9,6 +9,10 @@
 
 namespace spatia::viewer {
 
+/// Writes the w × h pixels of `read_buffer` of the bound framebuffer (GL_BACK for a window,
+/// GL_COLOR_ATTACHMENT0 for a framebuffer object) as an opaque RGBA PNG, via a temporary file.
+Status write_screenshot(const std::string& path, int w, int h, GLenum read_buffer);
+
 /// Compiles and links a vertex + fragment shader pair; the error carries the GL log.
 Result<GLuint> make_program(const char* name, const char* vertex_src, const char* fragment_src);
 

@@ -8,14 +8,13 @@
 #include <imgui_impl_glfw.h>
 #include <imgui_impl_opengl3.h>
 #include <fmt/format.h>
-#include <stb_image_write.h>
 
 #include <algorithm>
 #include <array>
 #include <cstdio>
 #include <string>
 
-#include "spatia/core/file_io.hpp"
+#include "gl_util.hpp"
 #include "spatia/core/timer.hpp"
 
 namespace spatia::viewer {
@@ -23,32 +22,6 @@ namespace spatia::viewer {
 std::vector<SceneEntry>& scene_registry() {
   static std::vector<SceneEntry> entries;
   return entries;
-}
-
-Status write_screenshot(const std::string& path, int w, int h) {
-  std::vector<unsigned char> rgba(static_cast<std::size_t>(w) * static_cast<std::size_t>(h) * 4);
-  glPixelStorei(GL_PACK_ALIGNMENT, 1);
-  glReadBuffer(GL_BACK);
-  glReadPixels(0, 0, w, h, GL_RGBA, GL_UNSIGNED_BYTE, rgba.data());
-  if (const GLenum e = glGetError(); e != GL_NO_ERROR) {
-    return Error{ErrorCode::internal, fmt::format("screenshot: glReadPixels failed (0x{:x})", e)};
-  }
-  // GL rows run bottom-up; PNG rows top-down.
-  const std::size_t row = static_cast<std::size_t>(w) * 4;
-  std::vector<unsigned char> flipped(rgba.size());
-  for (int y = 0; y < h; ++y) {
-    std::copy_n(rgba.data() + static_cast<std::size_t>(h - 1 - y) * row, row,
-                flipped.data() + static_cast<std::size_t>(y) * row);
-  }
-  for (std::size_t i = 3; i < flipped.size(); i += 4) flipped[i] = 255;  // opaque
-  std::string png;
-  auto sink = [](void* ctx, void* data, int size) {
-    static_cast<std::string*>(ctx)->append(static_cast<const char*>(data), static_cast<std::size_t>(size));
-  };
-  if (!stbi_write_png_to_func(sink, &png, w, h, 4, flipped.data(), static_cast<int>(row))) {
-    return Error{ErrorCode::internal, "screenshot: PNG encoding failed"};
-  }
-  return write_file_atomic(path, png);
 }
 
 namespace {
@@ -248,7 +221,7 @@ int run(std::shared_ptr<Scene> scene, const std::string& scene_name, const Viewe
       const std::string path = last_frame && !opts.screenshot.empty()
                                    ? opts.screenshot
                                    : fmt::format("spatia_screenshot_{}.png", shell.screenshot_count++);
-      if (Status s = write_screenshot(path, fi.width, fi.height); !s) {
+      if (Status s = write_screenshot(path, fi.width, fi.height, GL_BACK); !s) {
         if (last_frame) fail(s.error());
         shell.status_line = s.error().message;
       } else {

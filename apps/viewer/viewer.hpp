@@ -88,7 +88,4 @@ struct ViewerOptions {
 /// OpenGL 3.3, 1 on other failures.
 int run(std::shared_ptr<Scene> scene, const std::string& scene_name, const ViewerOptions& opts);
 
-/// Writes the current framebuffer (w × h, RGBA) as a PNG, via a temporary file.
-Status write_screenshot(const std::string& path, int w, int h);
-
 }  // namespace spatia::viewer
