@@ -32,7 +32,7 @@ if(SPATIA_BUILD_CLI)
   target_compile_definitions(test_cli PRIVATE SPATIA_EXE="$<TARGET_FILE:spatia>"
                                               SPATIA_TEST_TMP="${CMAKE_BINARY_DIR}/test_tmp")
   target_link_libraries(test_cli PRIVATE nlohmann_json::nlohmann_json)
-  target_include_directories(test_cli PRIVATE ${PROJECT_SOURCE_DIR}/tests)
+  target_include_directories(test_cli PRIVATE ${PROJECT_SOURCE_DIR}/tests ${PROJECT_SOURCE_DIR}/apps/cli)
   if(SPATIA_BUILD_ISO)
     target_compile_definitions(test_cli PRIVATE SPATIA_TEST_ISO)
   endif()

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "cli.hpp"
+#include "maxn_search.hpp"
 #include "spatia/core/file_io.hpp"
 #include "spatia/core/progress.hpp"
 #include "spatia/core/thread_pool.hpp"
@@ -461,8 +462,7 @@ int run_bench(BenchArgs a, const std::vector<std::string>& n_raw,
   if (want_maxn) {
     const double budget_ms = 1000.0 / 60.0;
     for (Backend b : backends) {
-      std::size_t good = 0, bad = 0, n = particles::is_gpu(b) ? 100000 : 1000;
-      int probes = 0;
+      MaxnSearch search;
       std::optional<RunResult> best;
       auto probe = [&](std::size_t pn) -> Result<bool> {
         RunSpec spec{"maxn", *scene, b, tmax, pn, a.grid, true, std::min(a.warmup, 60),
@@ -470,29 +470,17 @@ int run_bench(BenchArgs a, const std::vector<std::string>& n_raw,
         progress.set_label(fmt::format("particles bench maxn {} t={} n={}",
                                        particles::backend_name(b), tmax, pn));
         auto r = run_one(a, spec);
-        ++probes;
         progress.set(++done);
         if (!r) return r.error();
         const bool ok = r->ms_per_frame <= budget_ms;
         if (ok) best = *r;
         return ok;
       };
-      while (probes < kMaxProbes) {
-        auto ok = probe(n);
-        if (!ok) return report(ok.error());
-        if (*ok) {
-          good = n;
-          if (bad == 0) {
-            n *= 2;
-            continue;
-          }
-        } else {
-          bad = n;
-        }
-        if (bad != 0 && (good == 0 || bad - good <= std::max<std::size_t>(good / 20, 100))) break;
-        n = good == 0 ? bad / 2 : (good + bad) / 2;
-        if (n < 100) break;
+      if (auto ok = maxn_search(particles::is_gpu(b) ? 100000 : 1000, kMaxProbes, probe, search);
+          !ok) {
+        return report(ok.error());
       }
+      const int probes = search.probes;
       done += static_cast<std::size_t>(kMaxProbes - probes);
       progress.set(done);
       if (best) {
@@ -502,7 +490,7 @@ int run_bench(BenchArgs a, const std::vector<std::string>& n_raw,
                                        1000.0 / best->ms_per_frame, a.substeps));
       } else {
         headline.push_back(fmt::format("{} on {} thread(s): not even {} particles at 60 FPS",
-                                       particles::backend_name(b), tmax, n));
+                                       particles::backend_name(b), tmax, search.bad));
       }
     }
   }

@@ -11,8 +11,11 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
+#include <optional>
 #include <string>
+#include <vector>
 
+#include "maxn_search.hpp"
 #include "spatia/particles/backend.hpp"
 #include "support/run_exe.hpp"
 
@@ -210,3 +213,51 @@ TEST(CliIso, bad_input_exits_2_naming_the_file) {
 
 }  // namespace
 #endif
+
+// The headline search against a stand-in for the runs: n holds 60 FPS when n <= limit.
+namespace {
+struct SearchRun {
+  spatia::cli::MaxnSearch s;
+  std::vector<std::size_t> tried;
+  std::optional<bool> result;
+};
+SearchRun search_below(std::size_t start, std::size_t limit, std::size_t fail_at = 0) {
+  SearchRun run;
+  run.result = spatia::cli::maxn_search(start, 14, [&](std::size_t n) -> std::optional<bool> {
+    run.tried.push_back(n);
+    if (fail_at != 0 && run.tried.size() == fail_at) return std::nullopt;
+    return n <= limit;
+  }, run.s);
+  return run;
+}
+}  // namespace
+
+TEST(Cli, maxn_search_doubles_then_bisects_to_within_five_percent) {
+  const SearchRun r = search_below(1000, 37000);
+  ASSERT_TRUE(r.result.has_value());
+  EXPECT_LE(r.s.good, 37000u);
+  EXPECT_GT(r.s.bad, 37000u);
+  EXPECT_LE(r.s.bad - r.s.good, r.s.good / 20);
+  EXPECT_EQ(r.tried.front(), 1000u);
+  EXPECT_EQ(r.tried[1], 2000u);
+}
+
+TEST(Cli, maxn_search_halves_when_the_first_size_is_already_too_slow) {
+  // The GPU backends start at 100,000; naive-gpu held 60 FPS only below 10,000.
+  const SearchRun r = search_below(100000, 7000);
+  ASSERT_TRUE(r.result.has_value());
+  EXPECT_EQ(r.tried[1], 50000u);
+  EXPECT_LE(r.s.good, 7000u);
+  EXPECT_GE(r.s.good, 6600u);
+  EXPECT_LE(r.s.bad - r.s.good, std::max<std::size_t>(r.s.good / 20, 100));
+}
+
+TEST(Cli, maxn_search_reports_when_nothing_holds_and_stops_on_errors) {
+  const SearchRun none = search_below(1000, 10);
+  ASSERT_TRUE(none.result.has_value());
+  EXPECT_EQ(none.s.good, 0u);
+  EXPECT_LT(none.s.bad, 200u);  // halved down to the floor of 100 particles
+  const SearchRun err = search_below(1000, 37000, 3);
+  EXPECT_FALSE(err.result.has_value());
+  EXPECT_EQ(err.tried.size(), 3u);
+}
