@@ -20,7 +20,11 @@
 //             +-----------+-----------+-----------+
 //
 // Gauss-Seidel visits each pair once: a particle against the rest of its cell, the cell to
-// its right and the three cells above. A strip's pass writes only its own particles and
+// its right and the three cells above. A particle's new position is kept inside the
+// container as soon as its neighbourhood is done, and every particle between passes:
+// otherwise a pile's bottom row is pushed into the floor by the pass and lifted back into
+// the row above it by the boundary only afterwards, leaving the deepest overlaps of a pile
+// on the floor (max pen/d 0.45 -> 0.29 on the settled 100k lattice). A strip's pass writes only its own particles and
 // the nearest column of each neighbouring strip, so with strips >= 2 columns wide every
 // other strip can run at once. The order inside a strip (bottom-up, which is
 // also the order in which a pile's weight must travel) does not depend on the thread
@@ -40,6 +44,7 @@
 #include "grid_cells.hpp"
 #include "grid_jacobi.hpp"
 #include "solver.hpp"
+#include "step_math.hpp"
 #include "spatia/core/timer.hpp"
 
 namespace spatia::particles {
@@ -75,7 +80,15 @@ class GridSolver final : public Solver {
     const float response = def.response;
     for (int it = 0; it < def.iterations; ++it) {
       if (def.solver == SolverMode::gauss_seidel) {
-        gauss_seidel_pass(grid, response, pool);
+        const SubstepParams sp = make_substep_params(def);
+        gauss_seidel_pass(grid, response, sp, pool);
+        // The walls between passes too (World applies them after the last), so that the
+        // next pass starts from particles inside and pushes against the walls.
+        if (it + 1 < def.iterations) {
+          pool.parallel_for(n, 8192, [&](std::size_t b, std::size_t e, std::size_t) {
+            for (std::size_t k = b; k < e; ++k) contain_one(sp, sx_[k], sy_[k], sr_[k]);
+          });
+        }
       } else if (!def.reference_kernels && jacobi_simd_available()) {
         jacobi_pass_simd(grid, response, pool);
       } else {
@@ -185,7 +198,7 @@ class GridSolver final : public Solver {
   }
 
   // The reference pass: every candidate of the half neighbourhood, at its current position.
-  void gauss_seidel_strip(const GridSpec& g, int s, float response) {
+  void gauss_seidel_strip(const GridSpec& g, int s, float response, const SubstepParams& sp) {
     HalfCellCursor cells(g, start_.data(), s);
     HalfCell c;
     while (cells.next(c)) {
@@ -201,21 +214,24 @@ class GridSolver final : public Solver {
         for (const auto& r : c.other)
           for (std::uint32_t b = r[0]; b < r[1]; ++b)
             resolve_pair(ax, ay, ar, ar2, sum_x, sum_y, a, b, response);
-        sx_[a] = ax + sum_x;
-        sy_[a] = ay + sum_y;
+        float nx = ax + sum_x;
+        float ny = ay + sum_y;
+        contain_one(sp, nx, ny, ar);
+        sx_[a] = nx;
+        sy_[a] = ny;
       }
     }
   }
 
   static constexpr int kColours = 4;
-  void gauss_seidel_pass(const GridSpec& g, float response, ThreadPool& pool) {
+  void gauss_seidel_pass(const GridSpec& g, float response, const SubstepParams& sp, ThreadPool& pool) {
     // Four colours rather than two: strips s and s+2 would both write into strip s+1,
     // whose leftmost and rightmost columns share cache lines (false sharing).
     for (int colour = 0; colour < kColours; ++colour) {
       const std::size_t count =
           static_cast<std::size_t>((g.strips - colour + kColours - 1) / kColours);
       pool.run_chunks(count, [&](std::size_t c) {
-        gauss_seidel_strip(g, static_cast<int>(kColours * c) + colour, response);
+        gauss_seidel_strip(g, static_cast<int>(kColours * c) + colour, response, sp);
       });
     }
   }

@@ -60,11 +60,9 @@ SPATIA_HD inline void integrate_one(const SubstepParams& s, float& x, float& y, 
   y += vy + (s.gy + ay) * s.h2;
 }
 
-/// Clamps a particle of radius r into the container, then holds the speed limit on its
-/// displacement over the substep (collision pushes included): a deep overlap is still
-/// removed, but cannot turn into a velocity above max_speed.
-SPATIA_HD inline void boundary_one(const SubstepParams& s, float& x, float& y, float& px,
-                                   float& py, float r) {
+/// Moves (x, y) into the container, so that a circle of radius r lies inside it (position
+/// only).
+SPATIA_HD inline void contain_one(const SubstepParams& s, float& x, float& y, float r) {
   float nx = x;
   float ny = y;
   if (s.circle) {
@@ -86,6 +84,16 @@ SPATIA_HD inline void boundary_one(const SubstepParams& s, float& x, float& y, f
   }
   x = nx;
   y = ny;
+}
+
+/// Clamps a particle of radius r into the container, then holds the speed limit on its
+/// displacement over the substep (collision pushes included): a deep overlap is still
+/// removed, but cannot turn into a velocity above max_speed.
+SPATIA_HD inline void boundary_one(const SubstepParams& s, float& x, float& y, float& px,
+                                   float& py, float r) {
+  contain_one(s, x, y, r);
+  const float nx = x;
+  const float ny = y;
   const float vx = nx - px;
   const float vy = ny - py;
   const float v2 = vx * vx + vy * vy;

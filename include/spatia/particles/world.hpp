@@ -5,7 +5,9 @@
 //   1. integrate   v = (x - x_prev) * damping, |v| <= max_speed*h, x_prev = x,
 //                  x += v + (gravity + a_i) h²
 //   2. collide     every overlapping pair is pushed apart along the line of centres by
-//                  response * overlap, shared in inverse proportion to mass (area)
+//                  response * overlap, shared in inverse proportion to mass (area);
+//                  the grid backend's Gauss-Seidel passes also keep each particle inside
+//                  the container as they go (the walls push back within the passes)
 //   3. boundary    particles are clamped into the container (box or circle)
 // The collision pass is done by a backend chosen at run time (see backend.hpp). All
 // backends are deterministic: the same inputs give bitwise identical results for any
