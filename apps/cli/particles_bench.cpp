@@ -155,6 +155,9 @@ Result<RunResult> run_one(const BenchArgs& a, const RunSpec& spec) {
   std::vector<double> ms;
   std::vector<particles::StepStats> phases;
   ms.reserve(static_cast<std::size_t>(spec.frames));
+  // The overlap is taken after a fixed number of timed frames (3, or all if fewer), not
+  // after however many fitted in --max-seconds: the same state on every machine.
+  const int overlap_frame = std::min(spec.frames, 3) - 1;
   Stopwatch budget;
   for (int f = 0; f < spec.frames; ++f) {
     Stopwatch sw;
@@ -162,6 +165,7 @@ Result<RunResult> run_one(const BenchArgs& a, const RunSpec& spec) {
     ms.push_back(sw.seconds() * 1e3);
     phases.push_back(st->world.last_step_stats());
     r.grid_overflow = std::max(r.grid_overflow, st->world.last_step_stats().grid_overflow);
+    if (f == overlap_frame) r.overlap = particles::overlap_stats(st->world, pool);
     if (f >= 2 && budget.seconds() > a.max_seconds) break;  // at least 3 frames
   }
   if (a.kernels && particles::is_gpu(spec.backend)) {
@@ -177,7 +181,6 @@ Result<RunResult> run_one(const BenchArgs& a, const RunSpec& spec) {
   for (std::size_t k = 0; k < ms.size(); ++k)
     if (std::abs(ms[k] - r.ms_per_frame) < std::abs(ms[best] - r.ms_per_frame)) best = k;
   if (!phases.empty()) r.phases = phases[best];
-  r.overlap = particles::overlap_stats(st->world, pool);
   r.bytes_per_particle = st->world.bytes_per_particle();
   r.device_bytes_per_particle =
       static_cast<double>(st->world.device_bytes()) / static_cast<double>(std::max<std::size_t>(st->world.size(), 1));

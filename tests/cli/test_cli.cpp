@@ -159,6 +159,25 @@ TEST(Cli, bench_fills_cpu_runs_on_the_gpu_only_when_asked_and_possible) {
   EXPECT_EQ(j.value("backend", ""), "grid");
 }
 
+// The overlap figures describe one state, whatever the machine's speed: cutting the timed
+// frames short (--max-seconds) must not change them.
+TEST(Cli, bench_overlap_does_not_depend_on_how_many_frames_were_timed) {
+  const std::string common = "particles bench --scene lattice --backend grid --threads 1 --n 3000 "
+                             "--warmup 5 --frames 12 --sweep n --json --quiet --plot '' --csv ''";
+  Outcome cut = run(common + " --max-seconds 1e-9");  // stops after the 3 frames it must time
+  Outcome all = run(common + " --max-seconds 1000");
+  ASSERT_EQ(cut.code, 0) << cut.err;
+  ASSERT_EQ(all.code, 0) << all.err;
+  const auto jc = nlohmann::json::parse(cut.out);
+  const auto ja = nlohmann::json::parse(all.out);
+  EXPECT_EQ(jc["frames"].get<int>(), 3);
+  EXPECT_EQ(ja["frames"].get<int>(), 12);
+  EXPECT_GT(ja["contacts"].get<double>(), 0.0);
+  EXPECT_EQ(jc["mean_pen_over_d"].get<double>(), ja["mean_pen_over_d"].get<double>());
+  EXPECT_EQ(jc["max_pen_over_d"].get<double>(), ja["max_pen_over_d"].get<double>());
+  EXPECT_EQ(jc["contacts"], ja["contacts"]);
+}
+
 }  // namespace
 
 #ifdef SPATIA_TEST_ISO
