@@ -24,13 +24,14 @@
 // container as soon as its neighbourhood is done, and every particle between passes:
 // otherwise a pile's bottom row is pushed into the floor by the pass and lifted back into
 // the row above it by the boundary only afterwards, leaving the deepest overlaps of a pile
-// on the floor (max pen/d 0.45 -> 0.29 on the settled 100k lattice). A strip's pass writes only its own particles and
-// the nearest column of each neighbouring strip, so with strips >= 2 columns wide every
-// other strip can run at once. The order inside a strip (bottom-up, which is
-// also the order in which a pile's weight must travel) does not depend on the thread
-// count, so the result is bitwise identical for any pool size. (Four colours of strips
-// rather than two, so that two strips running at once never write the same strip's cache
-// lines.) The counting sort is stable, so its output is unique.
+// on the floor (max pen/d 0.45 -> 0.30 on the settled 100k lattice).
+//
+// A strip's pass writes only its own particles and the nearest column of each neighbouring
+// strip, so with strips >= 2 columns wide every other strip can run at once. The order
+// inside a strip (bottom-up, which is also the order in which a pile's weight must travel)
+// does not depend on the thread count, so the result is bitwise identical for any pool
+// size. (Four colours of strips rather than two, so that two strips running at once never
+// write the same strip's cache lines.) The counting sort is stable, so its output is unique.
 //
 // Jacobi computes each particle's push from all 8 neighbouring cells at the same
 // positions and writes only that particle: the scheme a one-thread-per-particle GPU
@@ -44,8 +45,8 @@
 #include "grid_cells.hpp"
 #include "grid_jacobi.hpp"
 #include "solver.hpp"
-#include "step_math.hpp"
 #include "spatia/core/timer.hpp"
+#include "step_math.hpp"
 
 namespace spatia::particles {
 
@@ -78,9 +79,9 @@ class GridSolver final : public Solver {
     stats.broad_phase_s += sw.seconds();
     sw.reset();
     const float response = def.response;
+    const SubstepParams sp = make_substep_params(def);  // the container, for Gauss-Seidel
     for (int it = 0; it < def.iterations; ++it) {
       if (def.solver == SolverMode::gauss_seidel) {
-        const SubstepParams sp = make_substep_params(def);
         gauss_seidel_pass(grid, response, sp, pool);
         // The walls between passes too (World applies them after the last), so that the
         // next pass starts from particles inside and pushes against the walls.
@@ -224,7 +225,8 @@ class GridSolver final : public Solver {
   }
 
   static constexpr int kColours = 4;
-  void gauss_seidel_pass(const GridSpec& g, float response, const SubstepParams& sp, ThreadPool& pool) {
+  void gauss_seidel_pass(const GridSpec& g, float response, const SubstepParams& sp,
+                         ThreadPool& pool) {
     // Four colours rather than two: strips s and s+2 would both write into strip s+1,
     // whose leftmost and rightmost columns share cache lines (false sharing).
     for (int colour = 0; colour < kColours; ++colour) {
