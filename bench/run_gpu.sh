@@ -3,7 +3,7 @@
 # benchmarks on the device machine (one H100; CMake, ninja and nvcc but no Debian -dev
 # packages, so the header-only libraries come from .device-deps/, made by
 # ../shared/tools/device-deps and carried with the call).
-#   bench/run_gpu.sh OUT [build] [test] [sanitize] [bench-quick] [maxn] [curve] [sweeps] [bench]
+#   bench/run_gpu.sh OUT [build] [test] [sanitize] [bench-quick] [ab] [maxn] [curve] [sweeps] [bench]
 # (bench = maxn + curve + sweeps; each takes minutes: one phase a device call.)
 # Each phase logs to OUT/<phase>.log; results (CSV, tables) go to OUT too.
 set -uo pipefail
@@ -71,6 +71,18 @@ if has bench-quick; then
   # grid-gpu's reference order (CUB radix sort) for comparison with the counting sort.
   bench quick_radix --scene seed --backend grid-gpu --n 100000,1000000,10000000 \
     --scale-world --sweep n --warmup 60 --frames 20 --kernels --reference-kernels
+fi
+
+if has ab; then
+  # The default kernels against their simple references, same machine, same run: naive-gpu's
+  # warp kernel against one thread a particle; grid-gpu's counting sort and two-phase
+  # passes against CUB's radix sort and one-phase passes.
+  for ref in "" --reference-kernels; do
+    bench ab_naive${ref:+_ref} --scene seed --backend naive-gpu \
+      --n 2000,4000,8000,16000,32000,64000 --sweep n --warmup 10 --frames 10 $ref
+    bench ab_grid${ref:+_ref} --scene seed --backend grid-gpu --n 1000000,10000000 \
+      --scale-world --sweep n --warmup 60 --frames 20 --kernels $ref
+  done
 fi
 
 if has maxn || has bench; then

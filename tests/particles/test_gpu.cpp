@@ -46,6 +46,24 @@ void fill_random(World& w, std::size_t n, float r, std::uint64_t seed, float spe
   }
 }
 
+// Radii drawn from [r_lo, r_hi]; every `dup`-th particle exactly on top of the one before
+// (coincident centres: the pair that separates along x).
+void fill_mixed(World& w, std::size_t n, float r_lo, float r_hi, std::uint64_t seed,
+                std::size_t dup) {
+  Rng rng(seed);
+  Vec2 last{0.0f, 0.0f};
+  for (std::size_t i = 0; i < n; ++i) {
+    Vec2 p{static_cast<float>(rng.uniform(-0.95, 0.95)),
+           static_cast<float>(rng.uniform(-0.95, 0.95))};
+    if (i > 0 && i % dup == 0) p = last;
+    const auto r = static_cast<float>(rng.uniform(r_lo, r_hi));
+    const Vec2 v{static_cast<float>(rng.uniform(-0.3, 0.3)),
+                 static_cast<float>(rng.uniform(-0.3, 0.3))};
+    ASSERT_TRUE(w.add(p, r, v).ok());
+    last = p;
+  }
+}
+
 // Largest coordinate difference over x, y, px, py.
 double max_state_diff(const World& a, const World& b) {
   const ParticleArrays& p = a.particles();
@@ -92,6 +110,29 @@ TEST(Gpu, naive_gpu_reproduces_cpu_naive_bit_for_bit) {
   }
 }
 
+// The warp kernel (default; 1, 2 or 4 particles a warp as n grows) against the one-thread
+// reference kernel and the CPU, with mixed radii and coincident pairs: the same bits.
+TEST(Gpu, naive_gpu_warp_kernel_matches_reference_and_cpu_bit_for_bit) {
+  SKIP_WITHOUT_GPU();
+  ThreadPool pool(8);
+  for (const std::size_t n : {1500u, 20000u, 70000u}) {
+    auto run = [&](Backend b, bool reference) {
+      WorldDef d = def_for(b);
+      d.grid_cols = d.grid_rows = 0;
+      d.reference_kernels = reference;
+      World w = make(d);
+      fill_mixed(w, n, 0.001f, 0.004f, 40 + n, 97);
+      EXPECT_TRUE(w.step(pool).ok());
+      return state_hash(w);
+    };
+    const auto fast = run(Backend::naive_gpu, false);
+    EXPECT_EQ(fast, run(Backend::naive_gpu, true)) << "n " << n;
+    if (n <= 20000) {
+      EXPECT_EQ(fast, run(Backend::naive, false)) << "n " << n;
+    }
+  }
+}
+
 // One frame from the same state: grid-gpu against its CPU twin, the grid's Jacobi mode.
 // (Within a cell the two visit particles in different orders, so sums round differently.)
 TEST(Gpu, grid_gpu_frame_matches_cpu_grid_jacobi) {
@@ -130,8 +171,9 @@ TEST(Gpu, grid_gpu_is_deterministic) {
   EXPECT_EQ(run(), run());
 }
 
-// The counting sort (default) against CUB's stable radix sort (reference_kernels): the
-// same order in every cell, so the same bits, with one particle a cell and with dozens.
+// The counting sort and two-phase passes (default) against CUB's stable radix sort and the
+// one-phase passes (reference_kernels): the same order in every cell and the same sums, so
+// the same bits, with one particle a cell and with dozens.
 TEST(Gpu, grid_gpu_counting_sort_matches_radix_sort_bit_for_bit) {
   SKIP_WITHOUT_GPU();
   struct Case {
@@ -157,6 +199,26 @@ TEST(Gpu, grid_gpu_counting_sort_matches_radix_sort_bit_for_bit) {
     const World b = run(true);
     EXPECT_EQ(state_hash(a), state_hash(b)) << "r " << c.r << ", max diff " << max_state_diff(a, b);
   }
+}
+
+// The default path (counting sort, two-phase passes) against the references (radix sort,
+// one-phase passes) with mixed radii, many particles a cell and coincident pairs.
+TEST(Gpu, grid_gpu_matches_reference_kernels_with_mixed_radii) {
+  SKIP_WITHOUT_GPU();
+  auto run = [](bool reference) {
+    WorldDef d = def_for(Backend::grid_gpu);
+    d.grid_cols = d.grid_rows = 0;  // cells fit the largest radius: small ones crowd them
+    d.reference_kernels = reference;
+    World w = make(d);
+    fill_mixed(w, 40000, 0.0005f, 0.004f, 9, 53);
+    ThreadPool pool(1);
+    for (int f = 0; f < 10; ++f) EXPECT_TRUE(w.step(pool).ok());
+    return w;
+  };
+  const World a = run(false);
+  const World b = run(true);
+  EXPECT_EQ(state_hash(a), state_hash(b)) << "max diff " << max_state_diff(a, b);
+  EXPECT_EQ(state_stats(a).non_finite, 0u);
 }
 
 // A settled pile on the GPU and the CPU: height, overlap and kinetic energy agree.

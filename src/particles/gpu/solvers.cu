@@ -3,10 +3,12 @@
 // when they change on the host or someone reads them. No allocation in the frame loop:
 // buffers grow on upload, by doubling.
 //
-//   naive-gpu       every pair. One thread per particle, the others streamed through
-//                   shared memory in tiles; Jacobi, candidates in index order, so it gives
+//   naive-gpu       every pair. A warp per particle (or per 2 or 4), its lanes taking the
+//                   others 32 at a time; Jacobi, pushes summed in index order, so it gives
 //                   the CPU naive backend's result bit for bit (both compile without FMA
-//                   contraction, and sqrt and division are IEEE-rounded on both).
+//                   contraction, and sqrt and division are IEEE-rounded on both). The
+//                   reference kernel: one thread a particle, the others streamed through
+//                   shared memory in tiles.
 //   grid-gpu-slots  the study's method, kept for comparison: each substep the cells' fixed
 //                   slots (25 by default) are filled with atomicCAS, and one thread per cell
 //                   resolves its particles against the 3×3 neighbourhood. A particle that
@@ -22,8 +24,9 @@
 //                   deterministic: within a cell particles keep their previous order (what
 //                   a stable sort gives), and sums run in a fixed order. It is the twin of
 //                   the CPU grid's Jacobi mode. With reference_kernels the order comes from
-//                   CUB's stable radix sort of (key, index) instead, the simple reference
-//                   the counting sort is tested against (bit for bit).
+//                   CUB's stable radix sort of (key, index) instead and the passes are the
+//                   one-phase loop: the simple references the counting sort and the
+//                   two-phase pass are tested against (bit for bit).
 #include <cub/device/device_radix_sort.cuh>
 #include <cub/device/device_scan.cuh>
 
@@ -123,9 +126,9 @@ __global__ void k_boundary(SubstepParams sp, std::uint32_t n, float* __restrict_
 }
 
 // ---- naive-gpu ------------------------------------------------------------------------
-// One Jacobi pass: thread i sums its pushes from every j (ascending, as the CPU does) at
-// positions (x, y), and writes (ox, oy). Tiles of blockDim.x particles go through shared
-// memory. With `last`, the boundary is applied too (px, py updated).
+// The reference pass (reference_kernels): thread i sums its pushes from every j (ascending,
+// as the CPU does) at positions (x, y), and writes (ox, oy). Tiles of blockDim.x particles
+// go through shared memory. With `last`, the boundary is applied too (px, py updated).
 __global__ void k_naive_pass(SubstepParams sp, std::uint32_t n, const float* __restrict__ x,
                              const float* __restrict__ y, const float* __restrict__ r,
                              float* __restrict__ ox, float* __restrict__ oy,
@@ -171,6 +174,73 @@ __global__ void k_naive_pass(SubstepParams sp, std::uint32_t n, const float* __r
   }
   ox[i] = nx;
   oy[i] = ny;
+}
+
+// The default naive pass: one warp per P particles, its 32 lanes taking the other
+// particles 32 at a time, so that at a few thousand particles the card is full (one thread
+// a particle leaves it mostly idle there). Each lane first tests its candidate for overlap
+// alone (a hair wide, like the CPU's block test); only then do the lanes that hit compute
+// the push, and the warp adds the pushes in candidate order, one lane after the other
+// through shuffles. A pair apart adds exactly nothing, so the sum is the reference
+// kernel's and the CPU's, bit for bit, and every lane holds it.
+template <int P>
+__global__ void k_naive_warp(SubstepParams sp, std::uint32_t n, const float* __restrict__ x,
+                             const float* __restrict__ y, const float* __restrict__ r,
+                             float* __restrict__ ox, float* __restrict__ oy,
+                             float* __restrict__ px, float* __restrict__ py, bool last) {
+  constexpr unsigned kAll = 0xffffffffu;
+  const unsigned lane = threadIdx.x & 31u;
+  const std::uint32_t i0 =
+      static_cast<std::uint32_t>((blockIdx.x * blockDim.x + threadIdx.x) >> 5) * P;
+  if (i0 >= n) return;  // the whole warp
+  float xi[P], yi[P], ri[P], cx[P], cy[P];
+#pragma unroll
+  for (int q = 0; q < P; ++q) {
+    const std::uint32_t i = i0 + q < n ? i0 + q : i0;  // a missing one repeats the first
+    xi[q] = x[i];
+    yi[q] = y[i];
+    ri[q] = r[i];
+    cx[q] = 0.0f;
+    cy[q] = 0.0f;
+  }
+  for (std::uint32_t base = 0; base < n; base += 32u) {
+    const std::uint32_t j = base + lane;
+    const bool valid = j < n;
+    const float bx = valid ? x[j] : 0.0f;
+    const float by = valid ? y[j] : 0.0f;
+    const float br = valid ? r[j] : 0.0f;
+#pragma unroll
+    for (int q = 0; q < P; ++q) {
+      const float dx = xi[q] - bx;
+      const float dy = yi[q] - by;
+      const float rr = (ri[q] + br) * 1.0001f;
+      const bool hit = valid && j != i0 + q && dx * dx + dy * dy < rr * rr;
+      unsigned m = __ballot_sync(kAll, hit);
+      if (m == 0u) continue;  // the warp's common case
+      float pxa = 0.0f, pya = 0.0f;
+      if (hit) contact_push_a(xi[q], yi[q], ri[q], bx, by, br, sp.response, i0 + q < j, pxa, pya);
+      while (m != 0u) {
+        const int l = __ffs(static_cast<int>(m)) - 1;
+        m &= m - 1u;
+        cx[q] += __shfl_sync(kAll, pxa, l);
+        cy[q] += __shfl_sync(kAll, pya, l);
+      }
+    }
+  }
+#pragma unroll
+  for (int q = 0; q < P; ++q) {
+    const std::uint32_t i = i0 + q;
+    if (lane != static_cast<unsigned>(q) || i >= n) continue;
+    float nx = xi[q] + cx[q], ny = yi[q] + cy[q];
+    if (last) {
+      float pxi = px[i], pyi = py[i];
+      boundary_one(sp, nx, ny, pxi, pyi, ri[q]);
+      px[i] = pxi;
+      py[i] = pyi;
+    }
+    ox[i] = nx;
+    oy[i] = ny;
+  }
 }
 
 // ---- grid-gpu-slots --------------------------------------------------------------------
@@ -317,7 +387,7 @@ __global__ void k_reorder(std::uint32_t n, std::uint32_t cells,
     for (std::uint32_t q = c + 1; q <= cells; ++q) start[q] = n;
 }
 
-// One Jacobi pass over the sorted state: particle k against the 3×3 cells around the cell
+// One Jacobi pass over the sorted state (the reference): particle k against the 3×3 cells around the cell
 // it was sorted into, rows bottom-up, cells left to right (the CPU grid's Jacobi order).
 // A row's three cells are consecutive keys, so their particles are one range: one loop a
 // row. Reads `in`; writes `out` (the next pass's input), or with kLast the state's x, y and,
@@ -349,6 +419,66 @@ __global__ void __launch_bounds__(1024) k_grid_pass(SubstepParams sp, DevGrid g,
                      pxa, pya);
       sx += pxa;
       sy += pya;
+    }
+  }
+  float nx = me.x + sx, ny = me.y + sy;
+  if (kLast) {
+    float pxk = px[k], pyk = py[k];
+    boundary_one(sp, nx, ny, pxk, pyk, me.z);
+    px[k] = pxk;
+    py[k] = pyk;
+    ox[k] = nx;
+    oy[k] = ny;
+  } else {
+    out[k] = make_float4(nx, ny, me.z, me.w);
+  }
+}
+
+// The default pass: the same sums as k_grid_pass (the reference), in two phases a row.
+// First each candidate gets only the overlap test (a hair wide, as the CPU naive block
+// test), 32 candidates at a time into a bit mask; then the square root and division run for
+// the marked ones alone, in candidate order. A pair apart adds exactly nothing, so the
+// result is the reference pass's bit for bit; but a warp no longer pays the contact's
+// arithmetic for every candidate of its longest-listed lane, only for its most-touched.
+template <bool kLast>
+__global__ void __launch_bounds__(1024) k_grid_pass_split(SubstepParams sp, DevGrid g,
+                            std::uint32_t n, const std::uint32_t* __restrict__ key,
+                            const std::uint32_t* __restrict__ start,
+                            const float4* __restrict__ in, float4* __restrict__ out,
+                            float* __restrict__ ox, float* __restrict__ oy,
+                            float* __restrict__ px, float* __restrict__ py) {
+  const std::uint32_t k = blockIdx.x * blockDim.x + threadIdx.x;
+  if (k >= n) return;
+  const float4 me = in[k];
+  const std::uint32_t ik = __float_as_uint(me.w);
+  const std::uint32_t c = key[k];
+  const int cx = static_cast<int>(c % static_cast<std::uint32_t>(g.cols));
+  const int cy = static_cast<int>(c / static_cast<std::uint32_t>(g.cols));
+  const int x0 = max(cx - 1, 0), x1 = min(cx + 1, g.cols - 1);
+  float sx = 0.0f, sy = 0.0f;
+  for (int yy = max(cy - 1, 0); yy <= min(cy + 1, g.rows - 1); ++yy) {
+    const std::uint32_t row = static_cast<std::uint32_t>(yy) * static_cast<std::uint32_t>(g.cols);
+    const std::uint32_t j1 = start[row + static_cast<std::uint32_t>(x1) + 1u];
+    for (std::uint32_t j = start[row + static_cast<std::uint32_t>(x0)]; j < j1; j += 32u) {
+      const std::uint32_t e = min(j1, j + 32u);
+      unsigned hits = 0u;
+      for (std::uint32_t t = j; t < e; ++t) {
+        const float4 o = in[t];
+        const float dx = me.x - o.x;
+        const float dy = me.y - o.y;
+        const float rr = (me.z + o.z) * 1.0001f;
+        hits |= (t != k && dx * dx + dy * dy < rr * rr ? 1u : 0u) << (t - j);
+      }
+      while (hits != 0u) {
+        const std::uint32_t t = j + static_cast<std::uint32_t>(__ffs(static_cast<int>(hits)) - 1);
+        hits &= hits - 1u;
+        const float4 o = in[t];
+        float pxa, pya;
+        contact_push_a(me.x, me.y, me.z, o.x, o.y, o.z, sp.response,
+                       ik < __float_as_uint(o.w), pxa, pya);
+        sx += pxa;
+        sy += pya;
+      }
     }
   }
   float nx = me.x + sx, ny = me.y + sy;
@@ -576,10 +706,15 @@ class NaiveGpu final : public GpuSolverBase {
                                         cudaMemcpyDeviceToDevice));
         SPATIA_CUDA_TRY(cudaMemcpyAsync(jy_.data(), state_.y.data(), n_ * sizeof(float),
                                         cudaMemcpyDeviceToDevice));
-        k_naive_pass<<<nb, bs, smem>>>(sp, n, jx_.data(), jy_.data(), state_.r.data(),
-                                       state_.x.data(), state_.y.data(), state_.px.data(),
-                                       state_.py.data(), it + 1 == def.iterations);
-        SPATIA_CUDA_LAUNCHED("k_naive_pass");
+        const bool last = it + 1 == def.iterations;
+        if (def.reference_kernels) {
+          k_naive_pass<<<nb, bs, smem>>>(sp, n, jx_.data(), jy_.data(), state_.r.data(),
+                                         state_.x.data(), state_.y.data(), state_.px.data(),
+                                         state_.py.data(), last);
+          SPATIA_CUDA_LAUNCHED("k_naive_pass");
+        } else {
+          if (Status e = naive_warp_pass(sp, n, bs, last); !e) return e;
+        }
       }
       prof_.end(profile);
     }
@@ -599,6 +734,21 @@ class NaiveGpu final : public GpuSolverBase {
     return jy_.reserve(cap);
   }
   std::size_t extra_bytes() const override { return jx_.bytes() + jy_.bytes(); }
+
+  // The warp kernel with P particles a warp: one while a warp each fills the card (about
+  // 4,000 warps on an H100), more as n grows, for fewer loads a pair. Blocks are whole
+  // warps (block sizes under 32 become 32).
+  Status naive_warp_pass(const SubstepParams& sp, std::uint32_t n, int block, bool last) {
+    const int bs = std::max(32, block / 32 * 32);
+    const int per_warp = n >= 65536u ? 4 : n >= 16384u ? 2 : 1;
+    const std::size_t warps = (static_cast<std::size_t>(n) + per_warp - 1) / per_warp;
+    const unsigned nb = blocks_for(warps * 32, bs);
+    auto kernel = per_warp == 4 ? k_naive_warp<4> : per_warp == 2 ? k_naive_warp<2> : k_naive_warp<1>;
+    kernel<<<nb, bs>>>(sp, n, jx_.data(), jy_.data(), state_.r.data(), state_.x.data(),
+                       state_.y.data(), state_.px.data(), state_.py.data(), last);
+    SPATIA_CUDA_LAUNCHED("k_naive_warp");
+    return {};
+  }
   DeviceBuffer<float> jx_, jy_;
 };
 
@@ -842,7 +992,9 @@ class GridGpu final : public GpuSolverBase {
       for (int it = 0; it < def.iterations; ++it) {
         const float4* in = pack_[it % 2].data();
         float4* out = pack_[(it + 1) % 2].data();
-        auto kernel = it + 1 == def.iterations ? k_grid_pass<true> : k_grid_pass<false>;
+        const bool last = it + 1 == def.iterations;
+        auto kernel = radix ? (last ? k_grid_pass<true> : k_grid_pass<false>)
+                            : (last ? k_grid_pass_split<true> : k_grid_pass_split<false>);
         kernel<<<nb, bs, 0, stream_>>>(sp, g, n, key_sorted_.data(), start_.data(), in, out,
                                        state_.x.data(), state_.y.data(), state_.px.data(),
                                        state_.py.data());
