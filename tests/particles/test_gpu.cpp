@@ -201,24 +201,33 @@ TEST(Gpu, grid_gpu_counting_sort_matches_radix_sort_bit_for_bit) {
   }
 }
 
-// The default path (counting sort, two-phase passes) against the references (radix sort,
-// one-phase passes) with mixed radii, many particles a cell and coincident pairs.
+// The default path (counting sort, two-phase passes, integration fused into the last pass)
+// against the references (radix sort, one-phase passes, kernels apart) with mixed radii,
+// many particles a cell, coincident pairs and user forces; an even number of substeps (a
+// replayed graph) and an odd one (launched one by one).
 TEST(Gpu, grid_gpu_matches_reference_kernels_with_mixed_radii) {
   SKIP_WITHOUT_GPU();
-  auto run = [](bool reference) {
-    WorldDef d = def_for(Backend::grid_gpu);
-    d.grid_cols = d.grid_rows = 0;  // cells fit the largest radius: small ones crowd them
-    d.reference_kernels = reference;
-    World w = make(d);
-    fill_mixed(w, 40000, 0.0005f, 0.004f, 9, 53);
-    ThreadPool pool(1);
-    for (int f = 0; f < 10; ++f) EXPECT_TRUE(w.step(pool).ok());
-    return w;
-  };
-  const World a = run(false);
-  const World b = run(true);
-  EXPECT_EQ(state_hash(a), state_hash(b)) << "max diff " << max_state_diff(a, b);
-  EXPECT_EQ(state_stats(a).non_finite, 0u);
+  for (const int substeps : {8, 3}) {
+    auto run = [substeps](bool reference) {
+      WorldDef d = def_for(Backend::grid_gpu);
+      d.grid_cols = d.grid_rows = 0;  // cells fit the largest radius: small ones crowd them
+      d.reference_kernels = reference;
+      d.substeps = substeps;
+      World w = make(d);
+      fill_mixed(w, 40000, 0.0005f, 0.004f, 9, 53);
+      ParticleArrays& p = w.particles_mut();
+      for (std::size_t i = 0; i < p.size(); i += 3) p.ax[i] = 0.3f;
+      for (std::size_t i = 0; i < p.size(); i += 5) p.ay[i] = -0.2f;
+      ThreadPool pool(1);
+      for (int f = 0; f < 10; ++f) EXPECT_TRUE(w.step(pool).ok());
+      return w;
+    };
+    const World a = run(false);
+    const World b = run(true);
+    EXPECT_EQ(state_hash(a), state_hash(b))
+        << "substeps " << substeps << ", max diff " << max_state_diff(a, b);
+    EXPECT_EQ(state_stats(a).non_finite, 0u);
+  }
 }
 
 // A settled pile on the GPU and the CPU: height, overlap and kinetic energy agree.

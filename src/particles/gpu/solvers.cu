@@ -20,13 +20,15 @@
 //                   the counts into cell starts, scatters, then gathers the state into the
 //                   new order (one kernel), then runs the Jacobi passes one thread per
 //                   particle over the 3×3 neighbourhood, whose rows are contiguous in
-//                   memory. The boundary is fused into the last pass. No cell capacity;
-//                   deterministic: within a cell particles keep their previous order (what
-//                   a stable sort gives), and sums run in a fixed order. It is the twin of
-//                   the CPU grid's Jacobi mode. With reference_kernels the order comes from
-//                   CUB's stable radix sort of (key, index) instead and the passes are the
-//                   one-phase loop: the simple references the counting sort and the
-//                   two-phase pass are tested against (bit for bit).
+//                   memory. The boundary is fused into the last pass, and so is the next
+//                   substep's integration and keys (all but a step's first substep). No
+//                   cell capacity; deterministic: within a cell particles keep their
+//                   previous order (what a stable sort gives), and sums run in a fixed
+//                   order. It is the twin of the CPU grid's Jacobi mode. With
+//                   reference_kernels the order comes from CUB's stable radix sort of
+//                   (key, index) instead, and the kernels are kept apart with one-phase
+//                   passes: the simple references the counting sort, the two-phase pass
+//                   and the fusion are tested against (bit for bit).
 #include <cub/device/device_radix_sort.cuh>
 #include <cub/device/device_scan.cuh>
 
@@ -298,6 +300,21 @@ __global__ void k_slots_pass(SubstepParams sp, DevGrid g, int cap, const std::ui
 // Integrates particle k of the sorted state and computes its cell key. With `count` (the
 // counting sort), idx[k] = k's arrival rank in its cell, counted there; else idx[k] = k
 // (the radix sort's values).
+__device__ inline void integrate_key_one(const SubstepParams& sp, const DevGrid& g,
+                                         std::uint32_t k, float& xk, float& yk, float& pxk,
+                                         float& pyk, const float* __restrict__ ax,
+                                         const float* __restrict__ ay,
+                                         std::uint32_t* __restrict__ key,
+                                         std::uint32_t* __restrict__ idx,
+                                         std::uint32_t* __restrict__ count) {
+  integrate_one(sp, xk, yk, pxk, pyk, ax ? ax[k] : 0.0f, ay ? ay[k] : 0.0f);
+  const std::uint32_t c =
+      static_cast<std::uint32_t>(row_of(g, yk)) * static_cast<std::uint32_t>(g.cols) +
+      static_cast<std::uint32_t>(col_of(g, xk));
+  key[k] = c;
+  idx[k] = count ? atomicAdd(count + c, 1u) : k;
+}
+
 __global__ void k_integrate_key(SubstepParams sp, DevGrid g, std::uint32_t n, float* __restrict__ x,
                                 float* __restrict__ y, float* __restrict__ px,
                                 float* __restrict__ py, const float* __restrict__ ax,
@@ -307,16 +324,11 @@ __global__ void k_integrate_key(SubstepParams sp, DevGrid g, std::uint32_t n, fl
   const std::uint32_t k = blockIdx.x * blockDim.x + threadIdx.x;
   if (k >= n) return;
   float xk = x[k], yk = y[k], pxk = px[k], pyk = py[k];
-  integrate_one(sp, xk, yk, pxk, pyk, ax ? ax[k] : 0.0f, ay ? ay[k] : 0.0f);
+  integrate_key_one(sp, g, k, xk, yk, pxk, pyk, ax, ay, key, idx, count);
   x[k] = xk;
   y[k] = yk;
   px[k] = pxk;
   py[k] = pyk;
-  const std::uint32_t c =
-      static_cast<std::uint32_t>(row_of(g, yk)) * static_cast<std::uint32_t>(g.cols) +
-      static_cast<std::uint32_t>(col_of(g, xk));
-  key[k] = c;
-  idx[k] = count ? atomicAdd(count + c, 1u) : k;
 }
 
 struct StatePtrs {
@@ -440,13 +452,22 @@ __global__ void __launch_bounds__(1024) k_grid_pass(SubstepParams sp, DevGrid g,
 // the marked ones alone, in candidate order. A pair apart adds exactly nothing, so the
 // result is the reference pass's bit for bit; but a warp no longer pays the contact's
 // arithmetic for every candidate of its longest-listed lane, only for its most-touched.
-template <bool kLast>
+// kOut: kToPack writes the next pass's input; kToState, the last pass, the state's x, y and,
+// after the boundary, px, py; kToStateThenIntegrate goes on into the next substep's
+// integration and cell key (k_integrate_key's work, the same arithmetic), saving that
+// kernel's pass over the state in every substep but a call's first.
+enum PassOut { kToPack, kToState, kToStateThenIntegrate };
+struct PassState {
+  float *x, *y, *px, *py;
+  const float *ax, *ay;                 // kToStateThenIntegrate: user forces, or null
+  std::uint32_t *key, *idx, *count;     // kToStateThenIntegrate: the next substep's keys
+};
+template <int kOut>
 __global__ void __launch_bounds__(1024) k_grid_pass_split(SubstepParams sp, DevGrid g,
                             std::uint32_t n, const std::uint32_t* __restrict__ key,
                             const std::uint32_t* __restrict__ start,
                             const float4* __restrict__ in, float4* __restrict__ out,
-                            float* __restrict__ ox, float* __restrict__ oy,
-                            float* __restrict__ px, float* __restrict__ py) {
+                            PassState st) {
   const std::uint32_t k = blockIdx.x * blockDim.x + threadIdx.x;
   if (k >= n) return;
   const float4 me = in[k];
@@ -482,15 +503,17 @@ __global__ void __launch_bounds__(1024) k_grid_pass_split(SubstepParams sp, DevG
     }
   }
   float nx = me.x + sx, ny = me.y + sy;
-  if (kLast) {
-    float pxk = px[k], pyk = py[k];
-    boundary_one(sp, nx, ny, pxk, pyk, me.z);
-    px[k] = pxk;
-    py[k] = pyk;
-    ox[k] = nx;
-    oy[k] = ny;
-  } else {
+  if constexpr (kOut == kToPack) {
     out[k] = make_float4(nx, ny, me.z, me.w);
+  } else {
+    float pxk = st.px[k], pyk = st.py[k];
+    boundary_one(sp, nx, ny, pxk, pyk, me.z);
+    if constexpr (kOut == kToStateThenIntegrate)
+      integrate_key_one(sp, g, k, nx, ny, pxk, pyk, st.ax, st.ay, st.key, st.idx, st.count);
+    st.px[k] = pxk;
+    st.py[k] = pyk;
+    st.x[k] = nx;
+    st.y[k] = ny;
   }
 }
 
@@ -540,28 +563,29 @@ class Profiler {
   ~Profiler() {
     for (auto& e : events_) cudaEventDestroy(e);
   }
-  // Starts group `g` (0..StepStats::kMaxKernels-1).
-  void begin(bool on, int g) {
+  // Starts group `g` (0..StepStats::kMaxKernels-1), which moves at least `bytes`.
+  void begin(bool on, int g, double bytes) {
     if (!on) return;
     mark(on);
     group_.push_back(g);
+    bytes_.push_back(bytes);
   }
   void end(bool on) { mark(on); }
-  // Adds the time of each group since the first begin() to stats.
-  Status collect(StepStats& st, const char* const* names, const double* bytes_per_group_call) {
+  // Adds the time and bytes of each group since the first begin() to stats.
+  Status collect(StepStats& st, const char* const* names) {
     if (events_used_ == 0) return {};
     SPATIA_CUDA_TRY(cudaEventSynchronize(events_[events_used_ - 1]));
-    std::vector<int> calls(StepStats::kMaxKernels, 0);
     for (std::size_t k = 0; k < group_.size(); ++k) {
       float ms = 0.0f;
       SPATIA_CUDA_TRY(cudaEventElapsedTime(&ms, events_[2 * k], events_[2 * k + 1]));
       KernelStat& ks = st.kernels[group_[k]];
       ks.name = names[group_[k]];
       ks.seconds += ms * 1e-3;
-      ks.bytes += bytes_per_group_call[group_[k]];
+      ks.bytes += bytes_[k];
       st.kernel_count = std::max(st.kernel_count, group_[k] + 1);
     }
     group_.clear();
+    bytes_.clear();
     events_used_ = 0;
     return {};
   }
@@ -579,6 +603,7 @@ class Profiler {
   std::vector<cudaEvent_t> events_;
   std::size_t events_used_ = 0;
   std::vector<int> group_;
+  std::vector<double> bytes_;
 };
 
 bool any_force(const ParticleArrays& p, std::size_t first) {
@@ -692,14 +717,18 @@ class NaiveGpu final : public GpuSolverBase {
     const int bs = def.gpu_block_size;
     const unsigned nb = grid_blocks(n_, bs);
     const std::size_t smem = 3 * sizeof(float) * static_cast<std::size_t>(bs);
+    const double nd = static_cast<double>(n_);
+    // integrate: x,y,px,py read+written (+ax,ay); a pass: copy + read 3, write 4 (last).
+    const double bytes[] = {nd * (32.0 + (forces_ ? 8.0 : 0.0)),
+                            nd * def.iterations * (16.0 + 12.0 + 8.0) + nd * 16.0};
     for (int s = 0; s < count; ++s) {
-      prof_.begin(profile, 0);
+      prof_.begin(profile, 0, bytes[0]);
       k_integrate<<<nb, bs>>>(sp, n, state_.x.data(), state_.y.data(), state_.px.data(),
                               state_.py.data(), forces_ ? state_.ax.data() : nullptr,
                               forces_ ? state_.ay.data() : nullptr);
       SPATIA_CUDA_LAUNCHED("k_integrate");
       prof_.end(profile);
-      prof_.begin(profile, 1);
+      prof_.begin(profile, 1, bytes[1]);
       for (int it = 0; it < def.iterations; ++it) {
         // Snapshot the positions, then pass from the snapshot into the state.
         SPATIA_CUDA_TRY(cudaMemcpyAsync(jx_.data(), state_.x.data(), n_ * sizeof(float),
@@ -720,12 +749,8 @@ class NaiveGpu final : public GpuSolverBase {
     }
     SPATIA_CUDA_TRY(cudaDeviceSynchronize());
     st.resolve_s += sw.seconds();
-    const double nd = static_cast<double>(n_);
     static const char* const names[] = {"integrate", "naive_pass"};
-    // integrate: x,y,px,py read+written (+ax,ay); a pass: copy + read 3, write 4 (last).
-    const double bytes[] = {nd * (32.0 + (forces_ ? 8.0 : 0.0)),
-                            nd * def.iterations * (16.0 + 12.0 + 8.0) + nd * 16.0};
-    return prof_.collect(st, names, bytes);
+    return prof_.collect(st, names);
   }
 
  private:
@@ -781,20 +806,24 @@ class SlotsGpu final : public GpuSolverBase {
     SPATIA_CUDA_TRY(cudaMemsetAsync(overflow_.data(), 0, static_cast<std::size_t>(count) * sizeof(unsigned)));
     const int bs = def.gpu_block_size;
     const unsigned nb = grid_blocks(n_, bs);
+    const double nd = static_cast<double>(n_);
+    const double sd = static_cast<double>(slot_count) * 4.0;
+    const double bytes[] = {nd * (32.0 + (forces_ ? 8.0 : 0.0)), sd + nd * 12.0,
+                            def.iterations * (nd * 16.0 + sd + nd * 20.0), nd * 36.0};
     for (int s = 0; s < count; ++s) {
-      prof_.begin(profile, 0);
+      prof_.begin(profile, 0, bytes[0]);
       k_integrate<<<nb, bs>>>(sp, n, state_.x.data(), state_.y.data(), state_.px.data(),
                               state_.py.data(), forces_ ? state_.ax.data() : nullptr,
                               forces_ ? state_.ay.data() : nullptr);
       SPATIA_CUDA_LAUNCHED("k_integrate");
       prof_.end(profile);
-      prof_.begin(profile, 1);
+      prof_.begin(profile, 1, bytes[1]);
       SPATIA_CUDA_TRY(cudaMemsetAsync(slots_.data(), 0xff, slot_count * sizeof(std::uint32_t)));
       k_slots_insert<<<nb, bs>>>(g, n, cap, state_.x.data(), state_.y.data(), slots_.data(),
                                  overflow_.data() + s);
       SPATIA_CUDA_LAUNCHED("k_slots_insert");
       prof_.end(profile);
-      prof_.begin(profile, 2);
+      prof_.begin(profile, 2, bytes[2]);
       float* in_x = state_.x.data();
       float* in_y = state_.y.data();
       float* out_x = jx_.data();
@@ -814,7 +843,7 @@ class SlotsGpu final : public GpuSolverBase {
         state_.y.swap(jy_);
       }
       prof_.end(profile);
-      prof_.begin(profile, 3);
+      prof_.begin(profile, 3, bytes[3]);
       k_boundary<<<nb, bs>>>(sp, n, state_.x.data(), state_.y.data(), state_.px.data(),
                              state_.py.data(), state_.r.data());
       SPATIA_CUDA_LAUNCHED("k_boundary");
@@ -825,12 +854,8 @@ class SlotsGpu final : public GpuSolverBase {
                                cudaMemcpyDeviceToHost));
     for (unsigned o : over) st.grid_overflow = std::max<std::size_t>(st.grid_overflow, o);
     st.resolve_s += sw.seconds();
-    const double nd = static_cast<double>(n_);
-    const double sd = static_cast<double>(slot_count) * 4.0;
     static const char* const names[] = {"integrate", "slots_insert", "slots_pass", "boundary"};
-    const double bytes[] = {nd * (32.0 + (forces_ ? 8.0 : 0.0)), sd + nd * 12.0,
-                            def.iterations * (nd * 16.0 + sd + nd * 20.0), nd * 36.0};
-    return prof_.collect(st, names, bytes);
+    return prof_.collect(st, names);
   }
 
  private:
@@ -924,20 +949,10 @@ class GridGpu final : public GpuSolverBase {
     }
     SPATIA_CUDA_TRY(cudaStreamSynchronize(stream_));
     st.resolve_s += sw.seconds();
-    const double nd = static_cast<double>(n_);
-    const double f = forces_ ? 8.0 : 0.0;
+    // With the integration fused into the last pass, integrate_key is a call's first
+    // substep only, and grid_pass holds the others' integration.
     static const char* const names[] = {"integrate_key", "sort", "reorder", "grid_pass"};
-    // The fewest bytes each must move: integrate_key reads 16 (+8), writes 16 + key + idx
-    // (and counts into the cells); the sort reads and writes (key, idx) once (the counting
-    // sort: the counts zeroed, read and the starts written, key, rank and the slot); reorder
-    // reads keys, the order and the state (28 (+8)), writes px, py, r, id (+8), the packed
-    // float4 and the key (the radix path: the cell starts); a pass reads key and a float4
-    // and writes a float4 (the last x, y, and px, py after reading them).
-    const double cd = static_cast<double>(cells);
-    const double bytes[] = {nd * (16.0 + f + 24.0), radix ? nd * 16.0 : cd * 12.0 + nd * 12.0,
-                            nd * (8.0 + 28.0 + f + 16.0 + f + 16.0) + (radix ? cd * 4.0 : 0.0),
-                            nd * (def.iterations * 36.0 + 16.0 - 8.0)};
-    return prof_.collect(st, names, bytes);
+    return prof_.collect(st, names);
   }
 
  private:
@@ -949,17 +964,41 @@ class GridGpu final : public GpuSolverBase {
     const auto nc = static_cast<std::uint32_t>(cells);
     const int bs = def.gpu_block_size;
     const unsigned nb = grid_blocks(n_, bs);
+    const std::size_t count_bytes = (cells + 1) * sizeof(std::uint32_t);
+    // The fewest bytes each must move: integrate_key reads 16 (+8), writes 16 + key + idx
+    // (and counts into the cells); the sort reads and writes (key, idx) once (the counting
+    // sort: the counts zeroed, read and the starts written, key, rank and the slot); reorder
+    // reads keys, the order and the state (28 (+8)), writes px, py, r, id (+8), the packed
+    // float4 and the key (the radix path: the cell starts); a pass reads key and a float4
+    // and writes a float4, the last x, y, and px, py after reading them (fused with the next
+    // integration: also ax, ay read and key, idx written, and the counts zeroed).
+    const double nd = static_cast<double>(n_);
+    const double cd = static_cast<double>(cells);
+    const double f = forces_ ? 8.0 : 0.0;
+    const double integrate_bytes = nd * (16.0 + f + 24.0);
+    const double sort_bytes = radix ? nd * 16.0 : cd * 12.0 + nd * 12.0;
+    const double reorder_bytes =
+        nd * (8.0 + 28.0 + f + 16.0 + f + 16.0) + (radix ? cd * 4.0 : 0.0);
+    const double pass_bytes = nd * (def.iterations * 36.0 + 16.0 - 8.0);
+    const double fused_bytes = pass_bytes + nd * (f + 8.0) + cd * 4.0;
     for (int s = 0; s < count; ++s) {
-      prof_.begin(profile, 0);
-      if (!radix) SPATIA_CUDA_TRY(cudaMemsetAsync(count_.data(), 0, (cells + 1) * sizeof(std::uint32_t), stream_));
-      k_integrate_key<<<nb, bs, 0, stream_>>>(sp, g, n, state_.x.data(), state_.y.data(),
-                                              state_.px.data(), state_.py.data(),
-                                              forces_ ? state_.ax.data() : nullptr,
-                                              forces_ ? state_.ay.data() : nullptr, key_.data(),
-                                              idx_.data(), radix ? nullptr : count_.data());
-      SPATIA_CUDA_LAUNCHED("k_integrate_key");
-      prof_.end(profile);
-      prof_.begin(profile, 1);
+      // The reference path (radix) keeps the kernels apart; the default integrates a
+      // substep's particles in the last pass of the one before.
+      const bool integrated = !radix && s > 0;
+      const bool integrate_next = !radix && s + 1 < count;
+      if (!integrated) {
+        prof_.begin(profile, 0, integrate_bytes);
+        if (!radix) SPATIA_CUDA_TRY(cudaMemsetAsync(count_.data(), 0, count_bytes, stream_));
+        k_integrate_key<<<nb, bs, 0, stream_>>>(sp, g, n, state_.x.data(), state_.y.data(),
+                                                state_.px.data(), state_.py.data(),
+                                                forces_ ? state_.ax.data() : nullptr,
+                                                forces_ ? state_.ay.data() : nullptr,
+                                                key_.data(), idx_.data(),
+                                                radix ? nullptr : count_.data());
+        SPATIA_CUDA_LAUNCHED("k_integrate_key");
+        prof_.end(profile);
+      }
+      prof_.begin(profile, 1, sort_bytes);
       std::size_t temp_bytes = temp_.capacity();
       if (radix) {
         SPATIA_CUDA_TRY(cub::DeviceRadixSort::SortPairs(temp_.data(), temp_bytes, key_.data(),
@@ -974,7 +1013,7 @@ class GridGpu final : public GpuSolverBase {
         SPATIA_CUDA_LAUNCHED("k_scatter");
       }
       prof_.end(profile);
-      prof_.begin(profile, 2);
+      prof_.begin(profile, 2, reorder_bytes);
       if (radix) {
         k_reorder<<<nb, bs, 0, stream_>>>(n, nc, key_sorted_.data(), idx_sorted_.data(),
                                           state_.ptrs(forces_), alt_.ptrs(forces_),
@@ -988,17 +1027,32 @@ class GridGpu final : public GpuSolverBase {
       }
       swap_states();
       prof_.end(profile);
-      prof_.begin(profile, 3);
+      prof_.begin(profile, 3, integrate_next ? fused_bytes : pass_bytes);
       for (int it = 0; it < def.iterations; ++it) {
         const float4* in = pack_[it % 2].data();
         float4* out = pack_[(it + 1) % 2].data();
         const bool last = it + 1 == def.iterations;
-        auto kernel = radix ? (last ? k_grid_pass<true> : k_grid_pass<false>)
-                            : (last ? k_grid_pass_split<true> : k_grid_pass_split<false>);
+        if (radix) {
+          auto kernel = last ? k_grid_pass<true> : k_grid_pass<false>;
+          kernel<<<nb, bs, 0, stream_>>>(sp, g, n, key_sorted_.data(), start_.data(), in, out,
+                                         state_.x.data(), state_.y.data(), state_.px.data(),
+                                         state_.py.data());
+          SPATIA_CUDA_LAUNCHED("k_grid_pass");
+          continue;
+        }
+        // The counts were read by this substep's scan; the fused pass counts the next's.
+        if (last && integrate_next)
+          SPATIA_CUDA_TRY(cudaMemsetAsync(count_.data(), 0, count_bytes, stream_));
+        const PassState out_state{state_.x.data(), state_.y.data(), state_.px.data(),
+                                  state_.py.data(), forces_ ? state_.ax.data() : nullptr,
+                                  forces_ ? state_.ay.data() : nullptr, key_.data(),
+                                  idx_.data(), count_.data()};
+        auto kernel = !last            ? k_grid_pass_split<kToPack>
+                      : integrate_next ? k_grid_pass_split<kToStateThenIntegrate>
+                                       : k_grid_pass_split<kToState>;
         kernel<<<nb, bs, 0, stream_>>>(sp, g, n, key_sorted_.data(), start_.data(), in, out,
-                                       state_.x.data(), state_.y.data(), state_.px.data(),
-                                       state_.py.data());
-        SPATIA_CUDA_LAUNCHED("k_grid_pass");
+                                       out_state);
+        SPATIA_CUDA_LAUNCHED("k_grid_pass_split");
       }
       prof_.end(profile);
     }
