@@ -544,9 +544,13 @@ struct DevState {
     return x.bytes() + y.bytes() + px.bytes() + py.bytes() + ax.bytes() + ay.bytes() + r.bytes() +
            id.bytes();
   }
-  Status reserve(std::size_t cap, std::size_t keep, bool with_id) {
-    for (auto* b : {&x, &y, &px, &py, &ax, &ay, &r})
+  // Keeps the first `keep` of each array in use: ax/ay only with forces (otherwise nothing
+  // ever wrote them, and copying them would read uninitialised memory), id only with_id.
+  Status reserve(std::size_t cap, std::size_t keep, bool with_id, bool forces) {
+    for (auto* b : {&x, &y, &px, &py, &r})
       if (Status s = b->reserve(cap, keep); !s) return s;
+    for (auto* b : {&ax, &ay})
+      if (Status s = b->reserve(cap, forces ? keep : 0); !s) return s;
     if (with_id)
       if (Status s = id.reserve(cap, keep); !s) return s;
     return {};
@@ -626,7 +630,7 @@ class GpuSolverBase : public Solver {
     const bool need_forces = forces_ || any_force(p, first);
     if (n > cap_) {
       const std::size_t cap = std::max(n, cap_ * 2);
-      if (Status s = state_.reserve(cap, first, with_id_); !s) return s;
+      if (Status s = state_.reserve(cap, first, with_id_, forces_); !s) return s;
       if (Status s = grow(cap, first); !s) return s;
       cap_ = cap;
     }
@@ -1074,7 +1078,7 @@ class GridGpu final : public GpuSolverBase {
   }
 
   Status grow(std::size_t cap, std::size_t) override {
-    if (Status s = alt_.reserve(cap, 0, true); !s) return s;
+    if (Status s = alt_.reserve(cap, 0, true, false); !s) return s;
     for (auto& b : pack_)
       if (Status s = b.reserve(cap); !s) return s;
     for (auto* b : {&key_, &idx_, &key_sorted_, &idx_sorted_})
