@@ -37,17 +37,72 @@ std::string excerpt(std::string_view s) {
   return out;
 }
 
-// Splits a line at commas into at most `max` fields; returns the field count (which may
-// exceed max, meaning "too many").
-std::size_t split(std::string_view line, std::string_view* fields, std::size_t max) {
+bool blank(char ch) { return ch == ' ' || ch == '\t' || ch == '\r'; }
+
+// Splits a line at `delim` into at most `max` fields (trimmed); returns the field count,
+// which may exceed max ("too many"). A field may be wrapped in double quotes, as R and
+// spreadsheets write them: the delimiter inside is text, "" is one quote (kept as written:
+// no field that needs it is a number or one of x, y, r), blanks around the quotes are
+// dropped. `bad` is set to what is wrong with a quoted field, if anything.
+std::size_t split(std::string_view line, char delim, std::string_view* fields, std::size_t max,
+                  const char*& bad) {
   std::size_t count = 0;
+  std::size_t i = 0;
+  bad = nullptr;
   for (;;) {
-    const std::size_t comma = line.find(',');
-    const std::string_view f = comma == std::string_view::npos ? line : line.substr(0, comma);
-    if (count < max) fields[count] = trim(f);
+    std::size_t b = i;
+    while (b < line.size() && line[b] != delim && blank(line[b])) ++b;
+    std::string_view f;
+    std::size_t end;  // where the field's delimiter is, or npos
+    if (b < line.size() && line[b] == '"') {
+      std::size_t q = b + 1;
+      for (;;) {
+        q = line.find('"', q);
+        if (q == std::string_view::npos) {
+          bad = "a quoted field has no closing quote";
+          return count + 1;
+        }
+        if (q + 1 < line.size() && line[q + 1] == '"') {
+          q += 2;
+          continue;
+        }
+        break;
+      }
+      f = line.substr(b + 1, q - b - 1);
+      std::size_t a = q + 1;
+      while (a < line.size() && line[a] != delim && blank(line[a])) ++a;
+      if (a < line.size() && line[a] != delim) {
+        bad = "text after a quoted field's closing quote";
+        return count + 1;
+      }
+      end = a < line.size() ? a : std::string_view::npos;
+    } else {
+      end = line.find(delim, i);
+      f = trim(end == std::string_view::npos ? line.substr(i) : line.substr(i, end - i));
+    }
+    if (count < max) fields[count] = f;
     ++count;
-    if (comma == std::string_view::npos) return count;
-    line.remove_prefix(comma + 1);
+    if (end == std::string_view::npos) return count;
+    i = end + 1;
+  }
+}
+
+// The header's delimiter: a comma where there is one, else a tab or a semicolon (the
+// spreadsheets' other CSV dialects), else a comma (a one-column header).
+char detect_delimiter(std::string_view header) {
+  for (const char d : {',', '\t', ';'})
+    if (header.find(d) != std::string_view::npos) return d;
+  return ',';
+}
+
+// x, y or r, in either case: 0, 1 or 2; else -1.
+int coordinate_name(std::string_view f) {
+  if (f.size() != 1) return -1;
+  switch (f[0]) {
+    case 'x': case 'X': return 0;
+    case 'y': case 'Y': return 1;
+    case 'r': case 'R': return 2;
+    default: return -1;
   }
 }
 
@@ -57,7 +112,8 @@ Result<Circles> parse_circles_csv(std::string_view text, const std::string& sour
   constexpr std::size_t kMaxColumns = 64;
   std::array<std::string_view, kMaxColumns> fields{};
   std::size_t columns = 0;
-  int col_x = -1, col_y = -1, col_r = -1;
+  int col[3] = {-1, -1, -1};  // x, y, r
+  char delim = ',';
   bool have_header = false;
   Circles out;
   std::size_t line_no = 0;
@@ -77,23 +133,28 @@ Result<Circles> parse_circles_csv(std::string_view text, const std::string& sour
     ++line_no;
     if (line.find('\0') != std::string_view::npos) return fail("NUL byte in line (binary file?)");
     if (trim(line).empty()) continue;
-    const std::size_t n = split(line, fields.data(), kMaxColumns);
     if (!have_header) {
       if (line_no == 1 && line.size() >= 3 && static_cast<unsigned char>(line[0]) == 0xEF &&
           static_cast<unsigned char>(line[1]) == 0xBB && static_cast<unsigned char>(line[2]) == 0xBF) {
-        fields[0] = trim(fields[0].substr(3));  // UTF-8 byte order mark
+        line.remove_prefix(3);  // UTF-8 byte order mark
       }
+      delim = detect_delimiter(line);
+    }
+    const char* bad = nullptr;
+    const std::size_t n = split(line, delim, fields.data(), kMaxColumns, bad);
+    if (bad != nullptr) return fail(fmt::format("field {}: {}", n, bad));
+    if (!have_header) {
       if (n > kMaxColumns) return fail(fmt::format("header has more than {} columns", kMaxColumns));
       for (std::size_t c = 0; c < n; ++c) {
-        int* slot = fields[c] == "x" ? &col_x : fields[c] == "y" ? &col_y : fields[c] == "r" ? &col_r : nullptr;
-        if (slot == nullptr) continue;
-        if (*slot >= 0) return fail(fmt::format("header names column '{}' twice", fields[c]));
-        *slot = static_cast<int>(c);
+        const int which = coordinate_name(fields[c]);
+        if (which < 0) continue;
+        if (col[which] >= 0) return fail(fmt::format("header names column '{}' twice", fields[c]));
+        col[which] = static_cast<int>(c);
       }
       std::string missing;
-      if (col_x < 0) missing += " x";
-      if (col_y < 0) missing += " y";
-      if (col_r < 0) missing += " r";
+      if (col[0] < 0) missing += " x";
+      if (col[1] < 0) missing += " y";
+      if (col[2] < 0) missing += " r";
       if (!missing.empty()) {
         return fail(fmt::format("header '{}' lacks column(s){} (expected a header like 'x,y,r')",
                                 excerpt(trim(line)), missing));
@@ -106,10 +167,9 @@ Result<Circles> parse_circles_csv(std::string_view text, const std::string& sour
       return fail(fmt::format("{} fields, but the header has {} columns", n, columns));
     }
     double v[3];
-    const int cols[3] = {col_x, col_y, col_r};
     const char* names[3] = {"x", "y", "r"};
     for (int k = 0; k < 3; ++k) {
-      const std::string_view f = fields[static_cast<std::size_t>(cols[k])];
+      const std::string_view f = fields[static_cast<std::size_t>(col[k])];
       if (f.empty()) return fail(fmt::format("column '{}' is empty", names[k]));
       const char* b = f.data();
       const char* e = f.data() + f.size();
@@ -119,7 +179,9 @@ Result<Circles> parse_circles_csv(std::string_view text, const std::string& sour
         return fail(fmt::format("column '{}': '{}' is out of double range", names[k], excerpt(f)));
       }
       if (ec != std::errc() || end != e) {
-        return fail(fmt::format("column '{}': '{}' is not a number", names[k], excerpt(f)));
+        const bool decimal_comma = delim != ',' && f.find(',') != std::string_view::npos;
+        return fail(fmt::format("column '{}': '{}' is not a number{}", names[k], excerpt(f),
+                                decimal_comma ? " (a decimal comma? write 0.5, not 0,5)" : ""));
       }
       if (!std::isfinite(v[k])) {
         return fail(fmt::format("column '{}': '{}' is not finite", names[k], excerpt(f)));

@@ -78,6 +78,39 @@ TEST(Csv, accepts_crlf_spaces_bom_column_order_extra_columns_and_no_final_newlin
   EXPECT_EQ(c.x[1], 6.0);
 }
 
+TEST(Csv, accepts_quoted_fields_as_r_and_spreadsheets_write_them) {
+  // R's write.csv: quoted names, a quoted row-name column with an empty name.
+  const Circles c = parse_ok("\"\",\"x\",\"y\",\"r\"\n\"1\",0.5,-1,0.25\n\"2\", \"2\" ,3,1\n");
+  ASSERT_EQ(c.size(), 2u);
+  EXPECT_EQ(c.x[0], 0.5);
+  EXPECT_EQ(c.r[0], 0.25);
+  EXPECT_EQ(c.x[1], 2.0);
+  // A delimiter and a doubled quote inside a quoted text column.
+  const Circles d = parse_ok("name,x,y,r\n\"a, \"\"b\"\"\",1,2,3\n");
+  ASSERT_EQ(d.size(), 1u);
+  EXPECT_EQ(d.x[0], 1.0);
+  EXPECT_EQ(d.r[0], 3.0);
+}
+
+TEST(Csv, accepts_tabs_semicolons_and_capital_names) {
+  for (const char* text : {"x\ty\tr\n1\t2\t3\n", "x;y;r\n1;2;3\n", "X,Y,R\n1,2,3\n"}) {
+    const Circles c = parse_ok(text);
+    ASSERT_EQ(c.size(), 1u) << text;
+    EXPECT_EQ(c.x[0], 1.0) << text;
+    EXPECT_EQ(c.y[0], 2.0) << text;
+    EXPECT_EQ(c.r[0], 3.0) << text;
+  }
+}
+
+TEST(Csv, quotes_and_dialects_are_checked) {
+  EXPECT_THAT(parse_err("x,y,r\n\"1,2,3\n"), Has("t.csv:2: field 1: a quoted field has no closing quote"));
+  EXPECT_THAT(parse_err("x,y,r\n1,\"2\"2,3\n"), Has("t.csv:2: field 2: text after a quoted field"));
+  EXPECT_THAT(parse_err("x,y,r\n1,\"\",3\n"), Has("column 'y' is empty"));
+  EXPECT_THAT(parse_err("x;y;r\n0,5;1;1\n"), Has("'0,5' is not a number (a decimal comma?"));
+  EXPECT_THAT(parse_err("x,X,y,r\n"), Has("names column 'X' twice"));
+  EXPECT_THAT(parse_err("x;y;r\n1,2,3\n"), Has("t.csv:2: 1 fields, but the header has 3"));
+}
+
 TEST(Csv, header_only_is_zero_circles) { EXPECT_EQ(parse_ok("x,y,r\n").size(), 0u); }
 
 TEST(Csv, missing_file_is_invalid_input_naming_the_path) {

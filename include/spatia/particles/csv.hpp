@@ -10,8 +10,11 @@
 namespace spatia::particles {
 
 /// Parses CSV text. The first non-empty line is a header that must name the columns x, y
-/// and r (in any order, each once; other columns are ignored); each later line is one
-/// circle. Accepts CRLF line ends, spaces around fields and a missing final newline.
+/// and r (in any order, either case, each once; other columns are ignored); each later line
+/// is one circle. Fields are separated by commas, or by tabs or semicolons where the header
+/// has no comma; a field may be in double quotes (R's write.csv, spreadsheets). Accepts
+/// CRLF line ends, a UTF-8 byte order mark, spaces around fields and a missing final
+/// newline. A quoted field cannot span lines.
 /// Errors name `source`, the 1-based line and the column: a missing header or column, a
 /// row with too few or too many fields, text that is not a number, NaN or infinity, and
 /// r <= 0. An empty input is an error; a header with no rows is zero circles.
