@@ -478,8 +478,8 @@ __global__ void __launch_bounds__(1024) k_grid_pass(SubstepParams sp, DevGrid g,
 enum PassOut { kToPack, kToState, kToStateThenIntegrate };
 struct PassState {
   float *x, *y, *px, *py;
-  const float *ax, *ay;                 // kToStateThenIntegrate: user forces, or null
-  std::uint32_t *key, *idx, *count;     // kToStateThenIntegrate: the next substep's keys
+  const float *ax, *ay;              // kToStateThenIntegrate: user forces, or null
+  std::uint32_t *key, *idx, *count;  // kToStateThenIntegrate: the next substep's keys
 };
 template <int kOut>
 __global__ void __launch_bounds__(1024) k_grid_pass_split(SubstepParams sp, DevGrid g,
