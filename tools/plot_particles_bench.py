@@ -3,8 +3,10 @@
 
 Panels (each drawn only when its sweep is in the CSV):
   n      ms per frame vs N, one line per backend and thread count, with the 60 FPS line
-  grid   ms per frame vs grid size
-  ratio  ms per frame and overlap vs cell size / particle diameter
+  grid   ms per frame vs grid size, one line per backend
+  ratio  ms per frame and overlap vs cell size / particle diameter, one line per backend
+  block  ms per frame vs GPU threads a block, one line per backend
+A CSV with none of these sweeps (only maxn, say) is an error, not an empty picture.
 Usage: plot_particles_bench.py BENCH.csv OUT.png   (Debian: python3-matplotlib)
 """
 import csv
@@ -17,13 +19,23 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 
+def by_backend(rows):
+    """The rows grouped by backend, in the order the backends first appear."""
+    groups = {}
+    for r in rows:
+        groups.setdefault(r["backend"], []).append(r)
+    return groups.items()
+
+
 def main(path, out):
     rows = list(csv.DictReader(open(path, newline="")))
     if not rows:
         sys.exit(f"{path}: no rows")
-    sweeps = [s for s in ("n", "grid", "ratio") if any(r["sweep"] == s for r in rows)]
+    sweeps = [s for s in ("n", "grid", "ratio", "block") if any(r["sweep"] == s for r in rows)]
     maxn = [r for r in rows if r["sweep"] == "maxn"]
-    panels = max(1, len(sweeps))
+    if not sweeps:
+        sys.exit(f"{path}: no n, grid, ratio or block sweep to plot")
+    panels = len(sweeps)
     fig, axes = plt.subplots(1, panels, figsize=(6.2 * panels, 4.6), squeeze=False)
     axes = axes[0]
     for ax, sweep in zip(axes, sweeps):
@@ -48,23 +60,39 @@ def main(path, out):
                          + ("\n(* largest N at 60 FPS, world scaled)" if maxn else ""))
             ax.legend(fontsize=8)
         elif sweep == "grid":
-            pts = sorted((int(r["grid_cols"]), float(r["ms_per_frame"])) for r in sel)
-            ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o")
+            for backend, rs in by_backend(sel):
+                pts = sorted((int(r["grid_cols"]), float(r["ms_per_frame"])) for r in rs)
+                ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", label=backend)
             ax.set_xlabel("grid cells across (square grid)")
             ax.set_ylabel("ms per frame")
             ax.set_yscale("log")
             ax.set_title(f"grid-size sweep, N={sel[0]['n']}, {sel[0]['threads']} thread(s)")
+            ax.legend(fontsize=8)
         elif sweep == "ratio":
-            pts = sorted((float(r["cell_over_d"]), float(r["ms_per_frame"]),
-                          float(r["mean_pen_over_d"])) for r in sel)
-            ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", label="ms per frame")
-            ax.set_xlabel("cell size / particle diameter")
-            ax.set_ylabel("ms per frame")
             ax2 = ax.twinx()
-            ax2.plot([p[0] for p in pts], [p[2] for p in pts], marker="s", color="tab:red",
-                     label="mean penetration / d")
-            ax2.set_ylabel("mean penetration / diameter", color="tab:red")
+            for backend, rs in by_backend(sel):
+                pts = sorted((float(r["cell_over_d"]), float(r["ms_per_frame"]),
+                              float(r["mean_pen_over_d"])) for r in rs)
+                line, = ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o",
+                                label=f"{backend}: ms per frame")
+                ax2.plot([p[0] for p in pts], [p[2] for p in pts], marker="s", linestyle=":",
+                         color=line.get_color(), label=f"{backend}: mean pen / d")
+            ax.set_xlabel("cell size / particle diameter")
+            ax.set_ylabel("ms per frame (solid)")
+            ax.set_yscale("log")
+            ax2.set_ylabel("mean penetration / diameter (dotted)")
             ax.set_title(f"cell/particle size sweep, N={sel[0]['n']}")
+            ax.legend(fontsize=8, loc="upper left")
+        elif sweep == "block":
+            for backend, rs in by_backend(sel):
+                pts = sorted((int(r["gpu_block"]), float(r["ms_per_frame"])) for r in rs)
+                ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", label=backend)
+            ax.set_xscale("log", base=2)
+            ax.set_yscale("log")
+            ax.set_xlabel("GPU threads a block")
+            ax.set_ylabel("ms per frame")
+            ax.set_title(f"block-size sweep, N={sel[0]['n']}")
+            ax.legend(fontsize=8)
         ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
     fig.savefig(out, dpi=110)
