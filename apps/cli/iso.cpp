@@ -1,6 +1,6 @@
 // spatia iso — NIfTI volumes to isosurface meshes.
 //   spatia iso info FILE
-//   spatia iso FILE --level L [--normalized] [--no-interp] [--volume K] [--voxel-coords]
+//   spatia iso FILE --level L [--normalized] [--no-interp] [--volume K] [--voxel-coords] [--close]
 //              -o OUT.stl [--format stl|stl-ascii|ply|obj] [--threads T] [--json]
 #include <filesystem>
 #include <memory>
@@ -26,6 +26,7 @@ struct IsoArgs {
   bool no_interp = false;
   int volume = 0;
   bool voxel_coords = false;
+  bool close_borders = false;
   std::string output;
   std::string format;
   int threads = 0;
@@ -123,6 +124,7 @@ int run_extract(const IsoArgs& a) {
   eo.level = level;
   eo.interpolate = !a.no_interp;
   eo.voxel_coords = a.voxel_coords;
+  eo.close_borders = a.close_borders;
   Progress progress("marching cubes", 1000, !(a.quiet || a.json));
   eo.progress = [&](double f) { progress.set(static_cast<std::size_t>(f * 1000)); };
   sw.reset();
@@ -141,6 +143,7 @@ int run_extract(const IsoArgs& a) {
                      {"level", level},
                      {"interpolate", !a.no_interp},
                      {"coordinates", a.voxel_coords ? "voxel" : "mm"},
+                     {"close_borders", a.close_borders},
                      {"triangles", st.triangles},
                      {"vertices", st.vertices},
                      {"area", st.area},
@@ -175,6 +178,8 @@ void add_iso_commands(CLI::App& app, std::function<int()>& run) {
   iso->add_flag("--no-interp", a->no_interp, "Vertices at edge midpoints instead of interpolated");
   iso->add_option("--volume", a->volume, "Volume of a 4D/5D file (from 0)")->capture_default_str();
   iso->add_flag("--voxel-coords", a->voxel_coords, "Vertices in voxel indices instead of scanner mm");
+  iso->add_flag("--close", a->close_borders,
+                "Cap the surface where it meets the volume's border (a closed, printable mesh)");
   iso->add_option("--output,-o", a->output, "Mesh file to write");
   iso->add_option("--format", a->format, "stl (binary, default), stl-ascii, ply or obj (default: from -o)");
   iso->add_option("--threads,-t", a->threads, "Threads (0 = all)")->capture_default_str();

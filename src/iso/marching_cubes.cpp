@@ -258,9 +258,10 @@ struct Extractor {
   std::array<double, 9> ninv{};  // inverse transpose, for normals
   std::array<double, 3> trans{};
   bool flip = false;             // the affine mirrors space: reverse the winding
+  int shift = 0;                 // added to voxel indices before the affine (a padded copy: -1)
 
-  Extractor(const Volume& vol, const ExtractOptions& o)
-      : v(vol), opt(o), level(o.level), nx(vol.nx), ny(vol.ny), nz(vol.nz) {
+  Extractor(const Volume& vol, const ExtractOptions& o, int index_shift = 0)
+      : v(vol), opt(o), level(o.level), nx(vol.nx), ny(vol.ny), nz(vol.nz), shift(index_shift) {
     const auto& a = v.affine;
     if (opt.voxel_coords) {
       lin = {1, 0, 0, 0, 1, 0, 0, 0, 1};
@@ -341,7 +342,8 @@ struct Extractor {
       // vertices at one point (no zero-area triangles).
       t = std::clamp((static_cast<double>(level) - a) / (static_cast<double>(b) - a), 1e-3, 1.0 - 1e-3);
     }
-    double p[3] = {static_cast<double>(i), static_cast<double>(j), static_cast<double>(k)};
+    double p[3] = {static_cast<double>(i + shift), static_cast<double>(j + shift),
+                   static_cast<double>(k + shift)};
     p[axis] += t;
     for (int r = 0; r < 3; ++r) {
       pos[static_cast<std::size_t>(r)] = static_cast<float>(lin[static_cast<std::size_t>(r * 3)] * p[0] + lin[static_cast<std::size_t>(r * 3 + 1)] * p[1] +
@@ -659,7 +661,46 @@ Result<float> level_from_normalized(const Volume& v, double level255) {
 }
 
 namespace {
+Status extract_grid(const Volume& v, const ExtractOptions& opt, ThreadPool& pool, bool reference,
+                    int shift, Mesh& m);
+
 Status extract(const Volume& v, const ExtractOptions& opt, ThreadPool& pool, bool reference, Mesh& m) {
+  if (!opt.close_borders) return extract_grid(v, opt, pool, reference, 0, m);
+  m.positions.clear();
+  m.normals.clear();
+  m.triangles.clear();
+  if (v.nx < 1 || v.ny < 1 || v.nz < 1 || v.data.size() != v.voxels()) {
+    return invalid_input("volume: dimensions and data do not agree");
+  }
+  // One voxel of the volume's minimum on every side (outside, since the level must exceed
+  // it), extracted with indices shifted back by one: the surface is capped where it met the
+  // border, less than a voxel outside it, and is the same elsewhere.
+  Volume padded;
+  padded.nx = v.nx + 2;
+  padded.ny = v.ny + 2;
+  padded.nz = v.nz + 2;
+  padded.affine = v.affine;
+  padded.spacing = v.spacing;
+  padded.min_value = v.min_value;
+  padded.max_value = v.max_value;
+  padded.nan_count = v.nan_count;
+  if (padded.voxels() > (std::size_t{1} << 62) / sizeof(float)) return invalid_input("volume too large to pad");
+  padded.data.resize(padded.voxels());
+  std::fill(padded.data.begin(), padded.data.end(), v.min_value);
+  const auto px = static_cast<std::size_t>(padded.nx), py = static_cast<std::size_t>(padded.ny);
+  for (int k = 0; k < v.nz; ++k) {
+    for (int j = 0; j < v.ny; ++j) {
+      const float* in = v.data.data() + (static_cast<std::size_t>(k) * static_cast<std::size_t>(v.ny) +
+                                         static_cast<std::size_t>(j)) * static_cast<std::size_t>(v.nx);
+      float* out = padded.data.data() + ((static_cast<std::size_t>(k) + 1) * py + static_cast<std::size_t>(j) + 1) * px + 1;
+      std::copy(in, in + v.nx, out);
+    }
+  }
+  return extract_grid(padded, opt, pool, reference, -1, m);
+}
+
+Status extract_grid(const Volume& v, const ExtractOptions& opt, ThreadPool& pool, bool reference,
+                    int shift, Mesh& m) {
   m.positions.clear();
   m.normals.clear();
   m.triangles.clear();
@@ -674,7 +715,7 @@ Status extract(const Volume& v, const ExtractOptions& opt, ThreadPool& pool, boo
         "inside when its value is >= the level)",
         opt.level, v.min_value, v.max_value));
   }
-  Extractor ex(v, opt);
+  Extractor ex(v, opt, shift);
   const std::size_t rows = static_cast<std::size_t>(v.ny) * static_cast<std::size_t>(v.nz);
   RowCounts rc;
   rc.cx.resize(rows);

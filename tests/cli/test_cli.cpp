@@ -204,6 +204,20 @@ TEST(CliIso, info_and_extraction_on_a_real_volume) {
   EXPECT_GT(j["area"].get<double>(), 0.0);
   EXPECT_EQ(fs::file_size(out), 84 + 50 * tris);  // binary STL
   EXPECT_FALSE(fs::exists(out + ".tmp"));
+  // ch2's head is cut by the field of view at low levels: open, and closed with --close.
+  for (const bool close : {false, true}) {
+    Outcome c = run(std::string("iso ") + kCh2 + " --level 0.5 -o " + out + " --json" +
+                    (close ? " --close" : ""));
+    ASSERT_EQ(c.code, 0) << c.err;
+    const auto jc = nlohmann::json::parse(c.out);
+    EXPECT_EQ(jc["close_borders"], close);
+    EXPECT_EQ(jc["non_manifold_edges"], 0);
+    if (close) {
+      EXPECT_EQ(jc["boundary_edges"], 0);
+    } else {
+      EXPECT_GT(jc["boundary_edges"].get<std::uint64_t>(), 0u);
+    }
+  }
 }
 
 TEST(CliIso, bad_input_exits_2_naming_the_file) {

@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <fstream>
 #include <numbers>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -189,6 +190,52 @@ TEST(Iso, fast_path_reproduces_the_reference_exactly) {
         EXPECT_EQ(fast->normals, ref->normals) << nx << "x" << ny;
         EXPECT_EQ(fast->triangles, ref->triangles) << nx << "x" << ny;
       }
+    }
+  }
+}
+
+// A ball cut by the volume's faces: open without close_borders, closed with it; the cap
+// lies less than a voxel outside the volume, and everything else is the same surface.
+TEST(Iso, close_borders_caps_a_surface_cut_by_the_volume) {
+  const Volume v = make_volume(20, 17, 15, [](int i, int j, int k) {
+    return 12.0 - std::sqrt((i - 4.0) * (i - 4.0) + (j - 8.0) * (j - 8.0) + (k - 7.0) * (k - 7.0));
+  });
+  for (bool voxel : {true, false}) {
+    Volume w = v;
+    if (!voxel) w.affine = {-2, 0, 0, 10, 0, 1.5, 0, -3, 0, 0, 1, 7, 0, 0, 0, 1};
+    ThreadPool pool(3);
+    ExtractOptions o;
+    o.level = 0.0f;
+    o.voxel_coords = voxel;
+    auto open = extract_isosurface(w, o, pool);
+    o.close_borders = true;
+    auto closed = extract_isosurface(w, o, pool);
+    auto closed_ref = detail::extract_isosurface_reference(w, o, pool);
+    ASSERT_TRUE(open.ok() && closed.ok() && closed_ref.ok());
+    const MeshStats so = mesh_stats(*open), sc = mesh_stats(*closed);
+    EXPECT_GT(so.boundary_edges, 0u);
+    EXPECT_TRUE(sc.closed()) << "boundary " << sc.boundary_edges << " non-manifold " << sc.non_manifold_edges;
+    EXPECT_EQ(sc.euler(), 2);
+    EXPECT_EQ(sc.degenerate_triangles, 0u);
+    EXPECT_GT(sc.volume, 0.0);  // wound outwards, mirrored affine too
+    EXPECT_EQ(closed->positions, closed_ref->positions);
+    EXPECT_EQ(closed->triangles, closed_ref->triangles);
+    // Every vertex of the open surface is one of the closed one's, at the same coordinates.
+    std::set<std::array<float, 3>> all(closed->positions.begin(), closed->positions.end());
+    for (const auto& p : open->positions) ASSERT_TRUE(all.count(p)) << p[0] << " " << p[1] << " " << p[2];
+    if (voxel) {
+      // The cap: between the border voxels and the minimum one step outside them.
+      float lo = 0.0f;
+      for (const auto& p : closed->positions) {
+        lo = std::min({lo, p[0], p[1], p[2]});
+        EXPECT_GT(p[0], -1.0f);
+        EXPECT_LT(p[0], 20.0f);
+        EXPECT_GT(p[1], -1.0f);
+        EXPECT_LT(p[1], 17.0f);
+        EXPECT_GT(p[2], -1.0f);
+        EXPECT_LT(p[2], 15.0f);
+      }
+      EXPECT_LT(lo, 0.0f);  // the ball reaches past i = 0: capped outside it
     }
   }
 }

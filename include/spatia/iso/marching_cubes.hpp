@@ -21,6 +21,11 @@ struct ExtractOptions {
   /// Vertex coordinates in voxel indices (true) or scanner millimetres through the
   /// volume's affine (false).
   bool voxel_coords = false;
+  /// Close the surface where it meets the volume's border (as if one more voxel of the
+  /// volume's minimum surrounded it): a cap less than a voxel outside, so that a region
+  /// cut by the field of view still gives a closed, printable mesh. Costs a padded copy of
+  /// the volume; the rest of the surface is unchanged.
+  bool close_borders = false;
   /// Progress in [0, 1], called on the calling thread.
   std::function<void(double)> progress;
 };
