@@ -110,6 +110,13 @@ TEST(Viewer, iso_scene_draws_the_lit_surface_of_a_real_volume) {
   auto lit = [](int r, int g, int b) { return r > 90 && g > 80 && b > 60; };
   EXPECT_GT(fraction(im, 540, 260, 740, 460, lit), 0.8) << "centre";
   EXPECT_LT(fraction(im, 1000, 100, 1270, 300, lit), 0.01) << "corner";
+  // --close (key C): the surface capped where the field of view cuts the head at this level.
+  Outcome closed = run_with(kXvfb, "view iso " + ch2 + " --level 1 --close --frames 2");
+  ASSERT_EQ(closed.code, 0) << closed.err;
+  Outcome open = run_with(kXvfb, "view iso " + ch2 + " --level 1 --frames 2");
+  ASSERT_EQ(open.code, 0) << open.err;
+  EXPECT_TRUE(summary(closed).value("close_borders", false));
+  EXPECT_GT(summary(closed).value("triangles", 0), summary(open).value("triangles", 0));
   // File -> Open lists the directory's volumes (and sub-directories).
   Outcome browse = run_with(kXvfb, "view iso --browse /usr/share/mricron/templates --frames 2");
   ASSERT_EQ(browse.code, 0) << browse.err;

@@ -57,6 +57,7 @@ class IsoScene final : public Scene {
     cmd.add_option("--level", level255_, "Threshold on the study's 0..255 scale (by the maximum)")
         ->capture_default_str();
     cmd.add_flag("--no-interp", no_interp_, "Vertices at edge midpoints");
+    cmd.add_flag("--close", close_borders_, "Close the surface where the volume's border cuts it");
     cmd.add_option("--browse", browse_dir_, "Start with File -> Open showing this directory");
   }
 
@@ -123,6 +124,8 @@ class IsoScene final : public Scene {
         report(extract());
       }
       if (ImGui::Checkbox("interpolate (I)", &interpolate_)) report(extract());
+      ImGui::SameLine();
+      if (ImGui::Checkbox("close at the borders (C)", &close_borders_)) report(extract());
       ImGui::Text("%zu triangles, %zu vertices; extracted in %.1f ms", mesh_.triangles.size(), mesh_.positions.size(),
                   extract_ms_);
       if (ImGui::Button("write STL (O)")) report(write_stl());
@@ -135,6 +138,7 @@ class IsoScene final : public Scene {
             "Left drag    orbit around the surface;  wheel: zoom",
             "Q / E        threshold down / up",
             "I            interpolation on / off",
+            "C            close the surface where the volume's border cuts it (on / off)",
             "O            write the surface as STL (beside the current directory)",
             "R            reset the camera"};
   }
@@ -151,6 +155,10 @@ class IsoScene final : public Scene {
         break;
       case 'I':
         interpolate_ = !interpolate_;
+        report(extract());
+        break;
+      case 'C':
+        close_borders_ = !close_borders_;
         report(extract());
         break;
       case 'O':
@@ -175,6 +183,7 @@ class IsoScene final : public Scene {
     return {{"file", path_},
             {"level255", level255_},
             {"interpolate", interpolate_},
+            {"close_borders", close_borders_},
             {"triangles", mesh_.triangles.size()},
             {"vertices", mesh_.positions.size()},
             {"browser_entries", show_browser_ ? entries_.size() : 0},
@@ -260,6 +269,7 @@ class IsoScene final : public Scene {
     iso::ExtractOptions o;
     o.level = *level;
     o.interpolate = interpolate_;
+    o.close_borders = close_borders_;
     Stopwatch sw;
     if (Status s = iso::extract_isosurface(*vol_, o, *pool_, mesh_); !s) return s;
     extract_ms_ = sw.seconds() * 1e3;
@@ -363,6 +373,7 @@ class IsoScene final : public Scene {
   double level255_ = 100.0;
   bool no_interp_ = false;
   bool interpolate_ = true;
+  bool close_borders_ = false;
   std::unique_ptr<iso::Volume> vol_;
   std::unique_ptr<ThreadPool> pool_;
   Mesh mesh_;
