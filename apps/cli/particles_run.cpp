@@ -58,14 +58,18 @@ int run_sim(const RunArgs& a) {
 
   std::optional<scenes::ParticleSceneState> st;
   if (!a.input.empty()) {
-    auto circles = read_circles_csv(a.input);
-    if (!circles) return report(circles.error());
+    auto rows = read_particles_csv(a.input);
+    if (!rows) return report(rows.error());
+    const Circles& circles = rows->circles;
+    const bool moving = !rows->vx.empty();  // a state written by -o: it runs on as it was
     auto world = World::create(def);
     if (!world) return report(world.error());
-    world->reserve(circles->size());
-    for (std::size_t i = 0; i < circles->size(); ++i) {
-      const Status s = world->add({static_cast<float>(circles->x[i]), static_cast<float>(circles->y[i])},
-                                  static_cast<float>(circles->r[i]));
+    world->reserve(circles.size());
+    for (std::size_t i = 0; i < circles.size(); ++i) {
+      const Vec2 v = moving ? Vec2{static_cast<float>(rows->vx[i]), static_cast<float>(rows->vy[i])}
+                            : Vec2{};
+      const Status s = world->add({static_cast<float>(circles.x[i]), static_cast<float>(circles.y[i])},
+                                  static_cast<float>(circles.r[i]), v);
       // Data line i+2 assumes no blank lines before it; the row number is exact.
       if (!s) return report(invalid_input(fmt::format("{}: row {}: {}", a.input, i + 1, s.error().message)));
     }
@@ -129,7 +133,9 @@ int run_sim(const RunArgs& a) {
 void add_particles_run(CLI::App& group, std::function<int()>& run) {
   auto a = std::make_shared<RunArgs>();
   CLI::App* cmd = group.add_subcommand("run", "Simulate a scene or a CSV of circles; write the final state");
-  cmd->add_option("--input,-i", a->input, "Start from this CSV (header naming x, y, r) instead of a scene");
+  cmd->add_option("--input,-i", a->input,
+                  "Start from this CSV (header naming x, y, r; vx, vy too: velocities, as -o writes) "
+                  "instead of a scene");
   cmd->add_option("--scene", a->scene, "seed, lattice, uniform or clustered")->capture_default_str();
   cmd->add_option("--n", a->n, "Particles in the scene")->capture_default_str();
   cmd->add_option("--frames", a->frames, "Frames to simulate")->capture_default_str();

@@ -95,27 +95,45 @@ char detect_delimiter(std::string_view header) {
   return ',';
 }
 
-// x, y or r, in either case: 0, 1 or 2; else -1.
-int coordinate_name(std::string_view f) {
-  if (f.size() != 1) return -1;
-  switch (f[0]) {
-    case 'x': case 'X': return 0;
-    case 'y': case 'Y': return 1;
-    case 'r': case 'R': return 2;
-    default: return -1;
+// x, y, r, vx or vy, in either case: 0..4; else -1.
+int column_name(std::string_view f) {
+  static constexpr std::string_view kNames[] = {"x", "y", "r", "vx", "vy"};
+  for (int c = 0; c < 5; ++c) {
+    const std::string_view n = kNames[c];
+    if (f.size() != n.size()) continue;
+    bool same = true;
+    for (std::size_t k = 0; k < n.size() && same; ++k)
+      same = (f[k] | 0x20) == n[k];  // ASCII letters: either case
+    if (same) return c;
   }
+  return -1;
 }
+
+Result<ParticleRows> parse_rows(std::string_view text, const std::string& source, bool velocity);
 
 }  // namespace
 
 Result<Circles> parse_circles_csv(std::string_view text, const std::string& source) {
+  auto rows = parse_rows(text, source, false);
+  if (!rows) return rows.error();
+  return std::move(rows->circles);
+}
+
+Result<ParticleRows> parse_particles_csv(std::string_view text, const std::string& source) {
+  return parse_rows(text, source, true);
+}
+
+namespace {
+// The one scanner: x, y, r and, with `velocity`, vx and vy where the header names them.
+Result<ParticleRows> parse_rows(std::string_view text, const std::string& source, bool velocity) {
   constexpr std::size_t kMaxColumns = 64;
   std::array<std::string_view, kMaxColumns> fields{};
   std::size_t columns = 0;
-  int col[3] = {-1, -1, -1};  // x, y, r
+  int col[5] = {-1, -1, -1, -1, -1};  // x, y, r, vx, vy
+  int wanted = 3;                     // how many of them are read: 3, or 5 with velocities
   char delim = ',';
   bool have_header = false;
-  Circles out;
+  ParticleRows out;
   std::size_t line_no = 0;
   std::size_t pos = 0;
   auto fail = [&](std::string what) {
@@ -146,11 +164,17 @@ Result<Circles> parse_circles_csv(std::string_view text, const std::string& sour
     if (!have_header) {
       if (n > kMaxColumns) return fail(fmt::format("header has more than {} columns", kMaxColumns));
       for (std::size_t c = 0; c < n; ++c) {
-        const int which = coordinate_name(fields[c]);
-        if (which < 0) continue;
+        const int which = column_name(fields[c]);
+        if (which < 0 || (which >= 3 && !velocity)) continue;
         if (col[which] >= 0) return fail(fmt::format("header names column '{}' twice", fields[c]));
         col[which] = static_cast<int>(c);
       }
+      if ((col[3] >= 0) != (col[4] >= 0)) {
+        return fail(fmt::format("header '{}' names {} but not {} (velocities need both)",
+                                excerpt(trim(line)), col[3] >= 0 ? "vx" : "vy",
+                                col[3] >= 0 ? "vy" : "vx"));
+      }
+      if (col[3] >= 0) wanted = 5;
       std::string missing;
       if (col[0] < 0) missing += " x";
       if (col[1] < 0) missing += " y";
@@ -166,9 +190,9 @@ Result<Circles> parse_circles_csv(std::string_view text, const std::string& sour
     if (n != columns) {
       return fail(fmt::format("{} fields, but the header has {} columns", n, columns));
     }
-    double v[3];
-    const char* names[3] = {"x", "y", "r"};
-    for (int k = 0; k < 3; ++k) {
+    double v[5];
+    const char* names[5] = {"x", "y", "r", "vx", "vy"};
+    for (int k = 0; k < wanted; ++k) {
       const std::string_view f = fields[static_cast<std::size_t>(col[k])];
       if (f.empty()) return fail(fmt::format("column '{}' is empty", names[k]));
       const char* b = f.data();
@@ -188,10 +212,15 @@ Result<Circles> parse_circles_csv(std::string_view text, const std::string& sour
       }
     }
     if (!(v[2] > 0.0)) return fail(fmt::format("column 'r': radius {} must be > 0", v[2]));
-    if (out.x.size() >= std::size_t{1} << 31) return fail("more than 2^31 rows");
-    out.x.push_back(v[0]);
-    out.y.push_back(v[1]);
-    out.r.push_back(v[2]);
+    Circles& c = out.circles;
+    if (c.x.size() >= std::size_t{1} << 31) return fail("more than 2^31 rows");
+    c.x.push_back(v[0]);
+    c.y.push_back(v[1]);
+    c.r.push_back(v[2]);
+    if (wanted == 5) {
+      out.vx.push_back(v[3]);
+      out.vy.push_back(v[4]);
+    }
   }
   if (!have_header) {
     return Error{ErrorCode::invalid_input,
@@ -200,7 +229,7 @@ Result<Circles> parse_circles_csv(std::string_view text, const std::string& sour
   return out;
 }
 
-Result<Circles> read_circles_csv(const std::string& path) {
+Result<std::string> read_text(const std::string& path) {
   std::error_code ec;
   if (std::filesystem::is_directory(path, ec)) {
     return invalid_input(fmt::format("{}: is a directory, not a CSV file", path));
@@ -210,7 +239,20 @@ Result<Circles> read_circles_csv(const std::string& path) {
   std::ostringstream ss;
   ss << in.rdbuf();
   if (in.bad()) return Error{ErrorCode::io, fmt::format("{}: read error", path)};
-  return parse_circles_csv(ss.view(), path);
+  return std::move(ss).str();
+}
+}  // namespace
+
+Result<Circles> read_circles_csv(const std::string& path) {
+  auto text = read_text(path);
+  if (!text) return text.error();
+  return parse_circles_csv(*text, path);
+}
+
+Result<ParticleRows> read_particles_csv(const std::string& path) {
+  auto text = read_text(path);
+  if (!text) return text.error();
+  return parse_particles_csv(*text, path);
 }
 
 }  // namespace spatia::particles

@@ -117,6 +117,23 @@ TEST(Cli, run_simulates_a_csv_and_reports_rows_outside_the_world) {
   EXPECT_THAT(r.err, HasSubstr("diameter"));
 }
 
+// A state written by -o runs on as it was: its velocities are read back (before, a saved
+// state restarted at rest).
+TEST(Cli, run_reads_back_the_velocities_it_writes) {
+  const std::string out = std::string(SPATIA_TEST_TMP) + "/moving." + std::to_string(getpid()) + ".csv";
+  Outcome a = run("particles run --scene seed --n 2000 --frames 40 --json --quiet -o " + out);
+  ASSERT_EQ(a.code, 0) << a.err;
+  const double ke = nlohmann::json::parse(a.out)["kinetic_energy"].get<double>();
+  ASSERT_GT(ke, 0.0);
+  Outcome b = run("particles run --input " + out + " --frames 0 --json --quiet");
+  ASSERT_EQ(b.code, 0) << b.err;
+  EXPECT_NEAR(nlohmann::json::parse(b.out)["kinetic_energy"].get<double>(), ke, 1e-6 * ke);
+  const std::string half = write("half.csv", "x,y,r,vx\n0,0,0.003,1\n");
+  Outcome c = run("particles run --input " + half + " --frames 1 --quiet");
+  EXPECT_EQ(c.code, 2);
+  EXPECT_THAT(c.err, HasSubstr("names vx but not vy"));
+}
+
 TEST(Cli, bench_json_prints_one_object_per_run) {
   const std::string csv = std::string(SPATIA_TEST_TMP) + "/bench." + std::to_string(getpid()) + ".csv";
   Outcome r = run("particles bench --scene lattice --backend naive,grid --threads 1,2 --n 300,600 "

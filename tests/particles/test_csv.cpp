@@ -111,6 +111,28 @@ TEST(Csv, quotes_and_dialects_are_checked) {
   EXPECT_THAT(parse_err("x;y;r\n1,2,3\n"), Has("t.csv:2: 1 fields, but the header has 3"));
 }
 
+TEST(Csv, velocities_are_read_where_the_header_names_both) {
+  auto r = parse_particles_csv("x,y,r,VX,vy\n1,2,3,0.5,-0.25\n4,5,6,0,1e-3\n", "t.csv");
+  ASSERT_TRUE(r.ok()) << r.error().message;
+  ASSERT_EQ(r->circles.size(), 2u);
+  ASSERT_EQ(r->vx.size(), 2u);
+  EXPECT_EQ(r->vx[0], 0.5);
+  EXPECT_EQ(r->vy[0], -0.25);
+  EXPECT_EQ(r->vy[1], 1e-3);
+  auto still = parse_particles_csv("x,y,r\n1,2,3\n", "t.csv");
+  ASSERT_TRUE(still.ok());
+  EXPECT_TRUE(still->vx.empty());
+  EXPECT_EQ(still->circles.size(), 1u);
+  auto half = parse_particles_csv("x,y,r,vy\n1,2,3,4\n", "t.csv");
+  ASSERT_FALSE(half.ok());
+  EXPECT_THAT(half.error().message, Has("t.csv:1: header 'x,y,r,vy' names vy but not vx"));
+  auto bad = parse_particles_csv("x,y,r,vx,vy\n1,2,3,nan,0\n", "t.csv");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_THAT(bad.error().message, Has("t.csv:2: column 'vx': 'nan' is not finite"));
+  // The pair query reads circles only: a lone vx is just another column there.
+  EXPECT_EQ(parse_ok("x,y,r,vx\n1,2,3,4\n").size(), 1u);
+}
+
 TEST(Csv, header_only_is_zero_circles) { EXPECT_EQ(parse_ok("x,y,r\n").size(), 0u); }
 
 TEST(Csv, missing_file_is_invalid_input_naming_the_path) {

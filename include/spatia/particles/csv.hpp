@@ -3,6 +3,7 @@
 
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "spatia/core/error.hpp"
 #include "spatia/particles/pairs.hpp"
@@ -23,5 +24,15 @@ Result<Circles> parse_circles_csv(std::string_view text, const std::string& sour
 /// Reads a file and parses it; a file that cannot be opened is an invalid_input error
 /// naming its path (a bad argument), a read failure midway an io error.
 Result<Circles> read_circles_csv(const std::string& path);
+
+/// Circles and, where the header also names vx and vy (both, or neither: one alone is an
+/// error), their velocities: what `spatia particles run -o` writes, so a saved state can be
+/// run on. vx and vy are empty when the file has no such columns.
+struct ParticleRows {
+  Circles circles;
+  std::vector<double> vx, vy;
+};
+Result<ParticleRows> parse_particles_csv(std::string_view text, const std::string& source);
+Result<ParticleRows> read_particles_csv(const std::string& path);
 
 }  // namespace spatia::particles
