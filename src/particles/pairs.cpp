@@ -2,7 +2,8 @@
 //
 // Every backend (these two and the GPU ones in gpu/pairs.cu) evaluates the same predicate,
 // dx² + dy² < (r_i + r_j)², on the same doubles, so they return the same set; only the
-// candidates differ. The grid layout is in pair_grid.hpp.
+// candidates differ. The grid layout is in pair_grid.hpp; the CPU grid keeps one grid per
+// size class where radii differ widely (see pairs_grid).
 #include "spatia/particles/pairs.hpp"
 
 #include <fmt/format.h>
@@ -55,32 +56,56 @@ std::vector<Pair> pairs_naive(const Circles& c, ThreadPool& pool) {
   return concat(parts);  // chunks are in row order, rows in j order: already sorted
 }
 
-std::vector<Pair> pairs_grid(const Circles& c, ThreadPool& pool) {
-  const std::size_t n = c.size();
-  const PairGrid g = PairGrid::make(c);
-  const int cols = g.cols;
-  const int rows = g.rows;
-  const std::size_t cells = static_cast<std::size_t>(cols) * static_cast<std::size_t>(rows);
-  std::vector<std::uint32_t> key(n), start(cells + 1, 0), order(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    key[i] = g.key(c.x[i], c.y[i]);
-    ++start[key[i] + 1];
-  }
-  for (std::size_t k = 0; k < cells; ++k) start[k + 1] += start[k];
-  {
+// One radius class of circles in its own grid (cells a hair larger than the class's
+// largest diameter): members sorted by cell, start[id] where cell id begins.
+struct CellIndex {
+  const Circles* all = nullptr;
+  std::vector<std::uint32_t> members;  // indices into *all; empty: every circle
+  Circles sub;                         // the members' circles (empty when all are members)
+  PairGrid g;
+  std::vector<std::uint32_t> start, order;  // order[t]: a member's position in members/sub
+  double rmax = 0.0;
+
+  const Circles& circles() const { return members.empty() ? *all : sub; }
+  std::uint32_t original(std::uint32_t k) const { return members.empty() ? k : members[k]; }
+
+  void build() {
+    const Circles& c = circles();
+    const std::size_t n = c.size();
+    g = PairGrid::make(c);
+    for (double r : c.r) rmax = std::max(rmax, r);
+    std::vector<std::uint32_t> key(n);
+    start.assign(g.cells() + 1, 0);
+    order.resize(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      key[i] = g.key(c.x[i], c.y[i]);
+      ++start[key[i] + 1];
+    }
+    for (std::size_t k = 0; k < g.cells(); ++k) start[k + 1] += start[k];
     std::vector<std::uint32_t> cur(start.begin(), start.end() - 1);
     for (std::size_t i = 0; i < n; ++i) order[cur[key[i]]++] = static_cast<std::uint32_t>(i);
   }
+};
+
+// The pairs within one class: each member against the rest of its cell, the cell to the
+// right and the three above (each pair once).
+void pairs_within(const CellIndex& ix, ThreadPool& pool, std::vector<std::vector<Pair>>& parts) {
+  const Circles& c = ix.circles();
+  const int cols = ix.g.cols;
+  const int rows = ix.g.rows;
+  const std::vector<std::uint32_t>& start = ix.start;
+  const std::vector<std::uint32_t>& order = ix.order;
   const std::size_t chunks =
       std::min<std::size_t>(static_cast<std::size_t>(rows), static_cast<std::size_t>(pool.size()) * 8);
-  std::vector<std::vector<Pair>> parts(chunks);
+  const std::size_t first = parts.size();
+  parts.resize(first + chunks);
   pool.run_chunks(chunks, [&](std::size_t k) {
     const int y0 = static_cast<int>(static_cast<std::size_t>(rows) * k / chunks);
     const int y1 = static_cast<int>(static_cast<std::size_t>(rows) * (k + 1) / chunks);
-    auto& out = parts[k];
+    auto& out = parts[first + k];
     auto scan = [&](std::uint32_t ia, std::uint32_t b0, std::uint32_t b1) {
       for (std::uint32_t t = b0; t < b1; ++t)
-        if (overlaps(c, ia, order[t])) out.push_back(make_pair(ia, order[t]));
+        if (overlaps(c, ia, order[t])) out.push_back(make_pair(ix.original(ia), ix.original(order[t])));
     };
     for (int cy = y0; cy < y1; ++cy) {
       for (int cx = 0; cx < cols; ++cx) {
@@ -100,6 +125,83 @@ std::vector<Pair> pairs_grid(const Circles& c, ThreadPool& pool) {
       }
     }
   });
+}
+
+// The pairs between each member of `big` and the members of `small` (a class of smaller
+// radii): the cells of small's grid that a box of half-width r + small's largest radius
+// around the big circle covers. Cell coordinates are monotonic in x and y, so every circle
+// that can overlap lies in that range of cells.
+void pairs_across(const CellIndex& big, const CellIndex& small, ThreadPool& pool,
+                  std::vector<std::vector<Pair>>& parts) {
+  const Circles& bc = big.circles();
+  const Circles& sc = small.circles();
+  const std::size_t n = bc.size();
+  const std::size_t chunks = std::min<std::size_t>(n, static_cast<std::size_t>(pool.size()) * 8);
+  const std::size_t first = parts.size();
+  parts.resize(first + chunks);
+  const PairGrid& g = small.g;
+  pool.run_chunks(chunks, [&](std::size_t k) {
+    auto& out = parts[first + k];
+    for (std::size_t b = n * k / chunks; b < n * (k + 1) / chunks; ++b) {
+      const double reach = bc.r[b] + small.rmax;
+      const int x0 = g.coord(bc.x[b] - reach, g.lox, g.cols), x1 = g.coord(bc.x[b] + reach, g.lox, g.cols);
+      const int y0 = g.coord(bc.y[b] - reach, g.loy, g.rows), y1 = g.coord(bc.y[b] + reach, g.loy, g.rows);
+      const std::uint32_t ib = big.original(static_cast<std::uint32_t>(b));
+      for (int cy = y0; cy <= y1; ++cy) {
+        const std::size_t row = static_cast<std::size_t>(cy) * static_cast<std::size_t>(g.cols);
+        for (std::uint32_t t = small.start[row + static_cast<std::size_t>(x0)];
+             t < small.start[row + static_cast<std::size_t>(x1) + 1]; ++t) {
+          const std::uint32_t s = small.order[t];
+          if (circles_overlap(bc.x[b], bc.y[b], bc.r[b], sc.x[s], sc.y[s], sc.r[s]))
+            out.push_back(make_pair(ib, small.original(s)));
+        }
+      }
+    }
+  });
+}
+
+// Circles of similar size share one grid. Where radii differ widely (one large circle
+// among many small ones), a single grid sized by the largest would crowd the small ones
+// into few cells and test nearly every pair; so radii are split into classes a factor 4
+// apart (at most kClasses, the last taking everything smaller), each with its own grid,
+// and pairs across classes are found from the larger circle's side.
+std::vector<Pair> pairs_grid(const Circles& c, ThreadPool& pool) {
+  constexpr int kClasses = 12;
+  const std::size_t n = c.size();
+  double rmin = c.r[0], rmax = c.r[0];
+  for (double r : c.r) {
+    rmin = std::min(rmin, r);
+    rmax = std::max(rmax, r);
+  }
+  std::vector<std::vector<Pair>> parts;
+  if (rmax <= 4.0 * rmin) {  // the common case: one class, no copies
+    CellIndex ix;
+    ix.all = &c;
+    ix.build();
+    pairs_within(ix, pool, parts);
+  } else {
+    auto class_of = [&](double r) {  // 0: (rmax / 4, rmax], 1: (rmax / 16, rmax / 4], ...
+      const double q = std::floor(std::log2(rmax / r) / 2.0);
+      return static_cast<int>(std::clamp(q, 0.0, static_cast<double>(kClasses - 1)));
+    };
+    std::vector<CellIndex> classes(kClasses);
+    for (std::size_t i = 0; i < n; ++i) {
+      CellIndex& ix = classes[static_cast<std::size_t>(class_of(c.r[i]))];
+      ix.members.push_back(static_cast<std::uint32_t>(i));
+      ix.sub.x.push_back(c.x[i]);
+      ix.sub.y.push_back(c.y[i]);
+      ix.sub.r.push_back(c.r[i]);
+    }
+    std::erase_if(classes, [](const CellIndex& ix) { return ix.members.empty(); });
+    for (CellIndex& ix : classes) {
+      ix.all = &c;
+      ix.build();
+    }
+    for (std::size_t a = 0; a < classes.size(); ++a) {
+      pairs_within(classes[a], pool, parts);
+      for (std::size_t b = a + 1; b < classes.size(); ++b) pairs_across(classes[a], classes[b], pool, parts);
+    }
+  }
   std::vector<Pair> all = concat(parts);
   std::sort(all.begin(), all.end(),
             [](const Pair& a, const Pair& b) { return a.i != b.i ? a.i < b.i : a.j < b.j; });

@@ -138,6 +138,36 @@ TEST(Pairs, variable_radii_over_three_decades) {
   expect_all_backends_agree(c, "variable radii");
 }
 
+// Radii far apart, where the grid splits circles into size classes with a grid each: one
+// large circle among many small ones, two sizes half and half, radii over thirty decades
+// (more classes than it keeps: the last takes all the smallest), coincident centres of
+// different sizes, and classes with a single circle.
+TEST(Pairs, radii_far_apart) {
+  Rng rng(16);
+  Circles one_big;
+  for (int i = 0; i < 3000; ++i) add(one_big, rng.uniform(0, 1), rng.uniform(0, 1), 0.002);
+  add(one_big, 0.5, 0.5, 0.3);
+  add(one_big, 0.02, 0.97, 0.05);
+  expect_all_backends_agree(one_big, "one big");
+  Circles bimodal;
+  for (int i = 0; i < 3000; ++i)
+    add(bimodal, rng.uniform(0, 1), rng.uniform(0, 1), i % 2 ? 0.001 : 0.05);
+  expect_all_backends_agree(bimodal, "bimodal");
+  Circles decades;
+  for (int i = 0; i < 3000; ++i) {
+    const double r = std::pow(10.0, rng.uniform(-30, -0.5));
+    add(decades, rng.uniform(0, 1), rng.uniform(0, 1), r);
+  }
+  for (int i = 0; i < 50; ++i) {  // some tiny ones touching: the smallest class has pairs
+    const double x = rng.uniform(0, 1), y = rng.uniform(0, 1);
+    add(decades, x, y, 1e-25);
+    add(decades, x + 1e-25, y, 1e-25);
+    add(decades, x, y, 0.2);  // and a large one on the same centre
+  }
+  expect_all_backends_agree(decades, "thirty decades");
+  EXPECT_GT(brute(decades).size(), 100u);
+}
+
 TEST(Pairs, far_outliers_and_huge_coordinates) {
   Rng rng(14);
   Circles c;
@@ -148,6 +178,9 @@ TEST(Pairs, far_outliers_and_huge_coordinates) {
   add(c, -1.5e308, 1.5e308, 1.0);  // extent beyond double range
   add(c, 1.5e308, -1.5e308, 1.0);
   expect_all_backends_agree(c, "huge");
+  add(c, 1.5e308, -1.5e308, 1e3);  // and radii far apart there too
+  add(c, 0.0, 0.0, 50.0);
+  expect_all_backends_agree(c, "huge, radii far apart");
 }
 
 TEST(Pairs, result_does_not_depend_on_threads) {
