@@ -1,5 +1,7 @@
 // spatia particles run — simulate a scene or a CSV of circles for N frames and write the
 // final state as CSV (x,y,r,vx,vy), with a summary on stderr (or JSON on stdout).
+#include <cmath>
+#include <cstdlib>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -33,7 +35,36 @@ struct RunArgs {
   bool json = false;
   bool quiet = false;
   bool scale_world = false;
+  std::string bounds;     // "x0,y0,x1,y1", empty: the study's [-1,1]²
+  bool grid_set = false;  // --grid given (else automatic cells with --bounds)
 };
+
+// "x0,y0,x1,y1": four finite numbers with x0 < x1 and y0 < y1.
+Result<Box2> parse_bounds(const std::string& text) {
+  double v[4];
+  std::size_t pos = 0;
+  for (int k = 0; k < 4; ++k) {
+    const std::size_t comma = k < 3 ? text.find(',', pos) : text.size();
+    if (comma == std::string::npos) break;
+    const std::string f = text.substr(pos, comma - pos);
+    if (k == 3 && f.find(',') != std::string::npos) break;  // more than four
+    const char* b = f.c_str();
+    char* e = nullptr;
+    v[k] = std::strtod(b, &e);
+    if (f.empty() || e != b + f.size() || !std::isfinite(v[k])) {
+      return invalid_input(fmt::format("--bounds: '{}' is not a number (expected x0,y0,x1,y1)", f));
+    }
+    pos = comma + 1;
+    if (k == 3) {
+      if (!(v[0] < v[2]) || !(v[1] < v[3])) {
+        return invalid_input(fmt::format("--bounds: '{}' needs x0 < x1 and y0 < y1", text));
+      }
+      return Box2{{static_cast<float>(v[0]), static_cast<float>(v[1])},
+                             {static_cast<float>(v[2]), static_cast<float>(v[3])}};
+    }
+  }
+  return invalid_input(fmt::format("--bounds: '{}' (expected four numbers x0,y0,x1,y1)", text));
+}
 
 int run_sim(const RunArgs& a) {
   using namespace particles;
@@ -48,12 +79,21 @@ int run_sim(const RunArgs& a) {
   if (a.container != "box" && a.container != "circle")
     return report(invalid_input(fmt::format("--container: '{}' (expected box or circle)", a.container)));
   WorldDef def = default_world_def();
+  if (!a.bounds.empty()) {
+    if (a.scale_world) return report(invalid_input("--bounds and --scale-world: give one of them"));
+    auto b = parse_bounds(a.bounds);
+    if (!b) return report(b.error());
+    def.bounds = *b;
+  }
   def.backend = *backend;
   def.solver = *mode;
   def.substeps = a.substeps;
   def.iterations = a.iterations;
-  def.grid_cols = a.grid;
-  def.grid_rows = a.grid;
+  // The study's 300x300 fits its world; another world gets cells from the largest
+  // particle unless --grid says otherwise.
+  const int grid = !a.bounds.empty() && !a.grid_set ? 0 : a.grid;
+  def.grid_cols = grid;
+  def.grid_rows = grid;
   def.container = a.container == "circle" ? Container::circle : Container::box;
 
   std::optional<scenes::ParticleSceneState> st;
@@ -71,7 +111,11 @@ int run_sim(const RunArgs& a) {
       const Status s = world->add({static_cast<float>(circles.x[i]), static_cast<float>(circles.y[i])},
                                   static_cast<float>(circles.r[i]), v);
       // Data line i+2 assumes no blank lines before it; the row number is exact.
-      if (!s) return report(invalid_input(fmt::format("{}: row {}: {}", a.input, i + 1, s.error().message)));
+      if (!s) {
+        const bool outside = s.error().message.find("outside the world") != std::string::npos;
+        return report(invalid_input(fmt::format("{}: row {}: {}{}", a.input, i + 1, s.error().message,
+                                                outside ? " (--bounds x0,y0,x1,y1 sets the world)" : "")));
+      }
     }
     st.emplace(scenes::ParticleSceneState{std::move(world).value(), {}});
   } else {
@@ -144,13 +188,18 @@ void add_particles_run(CLI::App& group, std::function<int()>& run) {
   cmd->add_option("--threads,-t", a->threads, "Worker threads")->capture_default_str();
   cmd->add_option("--substeps", a->substeps, "Substeps per frame")->capture_default_str();
   cmd->add_option("--iterations", a->iterations, "Collision passes per substep")->capture_default_str();
-  cmd->add_option("--grid", a->grid, "Grid cells across and up (0 = automatic)")->capture_default_str();
+  cmd->add_option("--grid", a->grid, "Grid cells across and up (0 = automatic; with --bounds the default)")
+      ->capture_default_str();
+  cmd->add_option("--bounds", a->bounds, "World box x0,y0,x1,y1 (default -1,-1,1,1, the study's)");
   cmd->add_option("--container", a->container, "box or circle")->capture_default_str();
   cmd->add_option("--output,-o", a->output, "Final state as CSV x,y,r,vx,vy");
   cmd->add_flag("--scale-world", a->scale_world, "Grow the world with N (study density)");
   cmd->add_flag("--json", a->json, "Print the summary as one JSON object on stdout");
   cmd->add_flag("--quiet", a->quiet, "No progress bar or summary");
-  cmd->callback([a, &run] { run = [a] { return run_sim(*a); }; });
+  cmd->callback([a, cmd, &run] {
+    a->grid_set = cmd->get_option("--grid")->count() > 0;
+    run = [a] { return run_sim(*a); };
+  });
 }
 
 }  // namespace spatia::cli

@@ -134,6 +134,29 @@ TEST(Cli, run_reads_back_the_velocities_it_writes) {
   EXPECT_THAT(c.err, HasSubstr("names vx but not vy"));
 }
 
+// Circles in the user's own units: --bounds sets the world box (and automatic cells).
+TEST(Cli, run_bounds_set_the_world) {
+  std::string text = "x,y,r\n";
+  for (int i = 0; i < 40; ++i)
+    text += std::to_string(5 + 2 * (i % 20)) + "," + std::to_string(10 + 3 * (i / 20)) + ",0.5\n";
+  const std::string in = write("units.csv", text);
+  Outcome plain = run("particles run --input " + in + " --grid 0 --frames 1 --quiet");
+  EXPECT_EQ(plain.code, 2);
+  EXPECT_THAT(plain.err, HasSubstr("outside the world"));
+  EXPECT_THAT(plain.err, HasSubstr("--bounds"));
+  Outcome r = run("particles run --input " + in + " --bounds 0,0,50,40 --frames 30 --json --quiet");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["particles"].get<int>(), 40);
+  EXPECT_EQ(j["outside"].get<int>(), 0);
+  EXPECT_EQ(j["non_finite"].get<int>(), 0);
+  for (const char* bad : {"1,2,3", "0,0,-1,1", "a,0,1,1", "0,0,1,1,5", "0,0,nan,1"}) {
+    Outcome b = run(std::string("particles run --frames 1 --quiet --bounds ") + bad);
+    EXPECT_EQ(b.code, 2) << bad;
+    EXPECT_THAT(b.err, HasSubstr("--bounds")) << bad;
+  }
+}
+
 TEST(Cli, bench_json_prints_one_object_per_run) {
   const std::string csv = std::string(SPATIA_TEST_TMP) + "/bench." + std::to_string(getpid()) + ".csv";
   Outcome r = run("particles bench --scene lattice --backend naive,grid --threads 1,2 --n 300,600 "
