@@ -1,10 +1,10 @@
 // spatia particles run — simulate a scene or a CSV of circles for N frames and write the
 // final state as CSV (x,y,r,vx,vy), with a summary on stderr (or JSON on stdout).
 #include <cmath>
-#include <cstdlib>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 #include "cli.hpp"
 #include "spatia/core/file_io.hpp"
@@ -35,35 +35,20 @@ struct RunArgs {
   bool json = false;
   bool quiet = false;
   bool scale_world = false;
-  std::string bounds;     // "x0,y0,x1,y1", empty: the study's [-1,1]²
-  bool grid_set = false;  // --grid given (else automatic cells with --bounds)
+  std::vector<double> bounds;  // x0, y0, x1, y1; empty: the study's [-1,1]²
+  bool grid_set = false;       // --grid given (else automatic cells with --bounds)
 };
 
-// "x0,y0,x1,y1": four finite numbers with x0 < x1 and y0 < y1.
-Result<Box2> parse_bounds(const std::string& text) {
-  double v[4];
-  std::size_t pos = 0;
-  for (int k = 0; k < 4; ++k) {
-    const std::size_t comma = k < 3 ? text.find(',', pos) : text.size();
-    if (comma == std::string::npos) break;
-    const std::string f = text.substr(pos, comma - pos);
-    if (k == 3 && f.find(',') != std::string::npos) break;  // more than four
-    const char* b = f.c_str();
-    char* e = nullptr;
-    v[k] = std::strtod(b, &e);
-    if (f.empty() || e != b + f.size() || !std::isfinite(v[k])) {
-      return invalid_input(fmt::format("--bounds: '{}' is not a number (expected x0,y0,x1,y1)", f));
-    }
-    pos = comma + 1;
-    if (k == 3) {
-      if (!(v[0] < v[2]) || !(v[1] < v[3])) {
-        return invalid_input(fmt::format("--bounds: '{}' needs x0 < x1 and y0 < y1", text));
-      }
-      return Box2{{static_cast<float>(v[0]), static_cast<float>(v[1])},
-                             {static_cast<float>(v[2]), static_cast<float>(v[3])}};
-    }
+// --bounds x0,y0,x1,y1 (CLI11 has split it into four numbers): finite, x0 < x1, y0 < y1.
+Result<Box2> box_of(const std::vector<double>& v) {
+  for (double x : v)
+    if (!std::isfinite(x)) return invalid_input(fmt::format("--bounds: {} is not a finite number", x));
+  if (!(v[0] < v[2]) || !(v[1] < v[3])) {
+    return invalid_input(
+        fmt::format("--bounds: {},{},{},{} needs x0 < x1 and y0 < y1", v[0], v[1], v[2], v[3]));
   }
-  return invalid_input(fmt::format("--bounds: '{}' (expected four numbers x0,y0,x1,y1)", text));
+  return Box2{{static_cast<float>(v[0]), static_cast<float>(v[1])},
+              {static_cast<float>(v[2]), static_cast<float>(v[3])}};
 }
 
 int run_sim(const RunArgs& a) {
@@ -81,7 +66,7 @@ int run_sim(const RunArgs& a) {
   WorldDef def = default_world_def();
   if (!a.bounds.empty()) {
     if (a.scale_world) return report(invalid_input("--bounds and --scale-world: give one of them"));
-    auto b = parse_bounds(a.bounds);
+    auto b = box_of(a.bounds);
     if (!b) return report(b.error());
     def.bounds = *b;
   }
@@ -108,11 +93,11 @@ int run_sim(const RunArgs& a) {
     for (std::size_t i = 0; i < circles.size(); ++i) {
       const Vec2 v = moving ? Vec2{static_cast<float>(rows->vx[i]), static_cast<float>(rows->vy[i])}
                             : Vec2{};
-      const Status s = world->add({static_cast<float>(circles.x[i]), static_cast<float>(circles.y[i])},
-                                  static_cast<float>(circles.r[i]), v);
+      const Vec2 pos{static_cast<float>(circles.x[i]), static_cast<float>(circles.y[i])};
+      const Status s = world->add(pos, static_cast<float>(circles.r[i]), v);
       // Data line i+2 assumes no blank lines before it; the row number is exact.
       if (!s) {
-        const bool outside = s.error().message.find("outside the world") != std::string::npos;
+        const bool outside = !inside_container(def, pos, 0.0f);  // add()'s own test
         return report(invalid_input(fmt::format("{}: row {}: {}{}", a.input, i + 1, s.error().message,
                                                 outside ? " (--bounds x0,y0,x1,y1 sets the world)" : "")));
       }
@@ -190,7 +175,9 @@ void add_particles_run(CLI::App& group, std::function<int()>& run) {
   cmd->add_option("--iterations", a->iterations, "Collision passes per substep")->capture_default_str();
   cmd->add_option("--grid", a->grid, "Grid cells across and up (0 = automatic; with --bounds the default)")
       ->capture_default_str();
-  cmd->add_option("--bounds", a->bounds, "World box x0,y0,x1,y1 (default -1,-1,1,1, the study's)");
+  cmd->add_option("--bounds", a->bounds, "World box x0,y0,x1,y1 (default -1,-1,1,1, the study's)")
+      ->delimiter(',')
+      ->expected(4);
   cmd->add_option("--container", a->container, "box or circle")->capture_default_str();
   cmd->add_option("--output,-o", a->output, "Final state as CSV x,y,r,vx,vy");
   cmd->add_flag("--scale-world", a->scale_world, "Grow the world with N (study density)");
