@@ -399,11 +399,33 @@ __global__ void k_reorder(std::uint32_t n, std::uint32_t cells,
     for (std::uint32_t q = c + 1; q <= cells; ++q) start[q] = n;
 }
 
-// One Jacobi pass over the sorted state (the reference): particle k against the 3×3 cells around the cell
-// it was sorted into, rows bottom-up, cells left to right (the CPU grid's Jacobi order).
-// A row's three cells are consecutive keys, so their particles are one range: one loop a
-// row. Reads `in`; writes `out` (the next pass's input), or with kLast the state's x, y and,
-// after the boundary, px, py.
+// The candidates of a particle sorted into cell c: the 3×3 cells around it, rows bottom-up,
+// cells left to right (the CPU grid's Jacobi order). A row's three cells are consecutive
+// keys, so their particles are one range of the sorted state: up to three ranges.
+struct CandidateRows {
+  std::uint32_t begin[3], end[3];
+  int count;
+};
+__device__ inline CandidateRows candidate_rows(const DevGrid& g, std::uint32_t c,
+                                               const std::uint32_t* __restrict__ start) {
+  const auto cols = static_cast<std::uint32_t>(g.cols);
+  const int cx = static_cast<int>(c % cols);
+  const int cy = static_cast<int>(c / cols);
+  const auto x0 = static_cast<std::uint32_t>(max(cx - 1, 0));
+  const auto x1 = static_cast<std::uint32_t>(min(cx + 1, g.cols - 1));
+  CandidateRows rows{};
+  for (int yy = max(cy - 1, 0); yy <= min(cy + 1, g.rows - 1); ++yy) {
+    const std::uint32_t row = static_cast<std::uint32_t>(yy) * cols;
+    rows.begin[rows.count] = start[row + x0];
+    rows.end[rows.count] = start[row + x1 + 1u];
+    ++rows.count;
+  }
+  return rows;
+}
+
+// One Jacobi pass over the sorted state (the reference): particle k against its candidate
+// rows, one loop a row. Reads `in`; writes `out` (the next pass's input), or with kLast the
+// state's x, y and, after the boundary, px, py.
 template <bool kLast>
 __global__ void __launch_bounds__(1024) k_grid_pass(SubstepParams sp, DevGrid g, std::uint32_t n,
                             const std::uint32_t* __restrict__ key,
@@ -415,15 +437,12 @@ __global__ void __launch_bounds__(1024) k_grid_pass(SubstepParams sp, DevGrid g,
   if (k >= n) return;
   const float4 me = in[k];
   const std::uint32_t ik = __float_as_uint(me.w);
-  const std::uint32_t c = key[k];
-  const int cx = static_cast<int>(c % static_cast<std::uint32_t>(g.cols));
-  const int cy = static_cast<int>(c / static_cast<std::uint32_t>(g.cols));
-  const int x0 = max(cx - 1, 0), x1 = min(cx + 1, g.cols - 1);
+  const CandidateRows rows = candidate_rows(g, key[k], start);
   float sx = 0.0f, sy = 0.0f;
-  for (int yy = max(cy - 1, 0); yy <= min(cy + 1, g.rows - 1); ++yy) {
-    const std::uint32_t row = static_cast<std::uint32_t>(yy) * static_cast<std::uint32_t>(g.cols);
-    const std::uint32_t j1 = start[row + static_cast<std::uint32_t>(x1) + 1u];
-    for (std::uint32_t j = start[row + static_cast<std::uint32_t>(x0)]; j < j1; ++j) {
+#pragma unroll
+  for (int r = 0; r < 3; ++r) {
+    if (r >= rows.count) break;
+    for (std::uint32_t j = rows.begin[r]; j < rows.end[r]; ++j) {
       if (j == k) continue;
       const float4 o = in[j];
       float pxa, pya;
@@ -472,15 +491,13 @@ __global__ void __launch_bounds__(1024) k_grid_pass_split(SubstepParams sp, DevG
   if (k >= n) return;
   const float4 me = in[k];
   const std::uint32_t ik = __float_as_uint(me.w);
-  const std::uint32_t c = key[k];
-  const int cx = static_cast<int>(c % static_cast<std::uint32_t>(g.cols));
-  const int cy = static_cast<int>(c / static_cast<std::uint32_t>(g.cols));
-  const int x0 = max(cx - 1, 0), x1 = min(cx + 1, g.cols - 1);
+  const CandidateRows rows = candidate_rows(g, key[k], start);
   float sx = 0.0f, sy = 0.0f;
-  for (int yy = max(cy - 1, 0); yy <= min(cy + 1, g.rows - 1); ++yy) {
-    const std::uint32_t row = static_cast<std::uint32_t>(yy) * static_cast<std::uint32_t>(g.cols);
-    const std::uint32_t j1 = start[row + static_cast<std::uint32_t>(x1) + 1u];
-    for (std::uint32_t j = start[row + static_cast<std::uint32_t>(x0)]; j < j1; j += 32u) {
+#pragma unroll
+  for (int r = 0; r < 3; ++r) {
+    if (r >= rows.count) break;
+    const std::uint32_t j1 = rows.end[r];
+    for (std::uint32_t j = rows.begin[r]; j < j1; j += 32u) {
       const std::uint32_t e = min(j1, j + 32u);
       unsigned hits = 0u;
       for (std::uint32_t t = j; t < e; ++t) {
