@@ -402,9 +402,11 @@ __global__ void k_reorder(std::uint32_t n, std::uint32_t cells,
 // The candidates of a particle sorted into cell c: the 3×3 cells around it, rows bottom-up,
 // cells left to right (the CPU grid's Jacobi order). A row's three cells are consecutive
 // keys, so their particles are one range of the sorted state: up to three ranges.
+// The rows of cells around cell c, bottom-up: rows r = 0, 1, 2 are y - 1, y, y + 1, each the
+// range of its three cells x - 1..x + 1 (consecutive keys); a row outside the grid is empty.
+// Fixed row slots, so that the callers' unrolled loops keep them in registers.
 struct CandidateRows {
   std::uint32_t begin[3], end[3];
-  int count;
 };
 __device__ inline CandidateRows candidate_rows(const DevGrid& g, std::uint32_t c,
                                                const std::uint32_t* __restrict__ start) {
@@ -414,11 +416,13 @@ __device__ inline CandidateRows candidate_rows(const DevGrid& g, std::uint32_t c
   const auto x0 = static_cast<std::uint32_t>(max(cx - 1, 0));
   const auto x1 = static_cast<std::uint32_t>(min(cx + 1, g.cols - 1));
   CandidateRows rows{};
-  for (int yy = max(cy - 1, 0); yy <= min(cy + 1, g.rows - 1); ++yy) {
+#pragma unroll
+  for (int r = 0; r < 3; ++r) {
+    const int yy = cy - 1 + r;
+    if (yy < 0 || yy >= g.rows) continue;
     const std::uint32_t row = static_cast<std::uint32_t>(yy) * cols;
-    rows.begin[rows.count] = start[row + x0];
-    rows.end[rows.count] = start[row + x1 + 1u];
-    ++rows.count;
+    rows.begin[r] = start[row + x0];
+    rows.end[r] = start[row + x1 + 1u];
   }
   return rows;
 }
@@ -441,7 +445,6 @@ __global__ void __launch_bounds__(1024) k_grid_pass(SubstepParams sp, DevGrid g,
   float sx = 0.0f, sy = 0.0f;
 #pragma unroll
   for (int r = 0; r < 3; ++r) {
-    if (r >= rows.count) break;
     for (std::uint32_t j = rows.begin[r]; j < rows.end[r]; ++j) {
       if (j == k) continue;
       const float4 o = in[j];
@@ -495,7 +498,6 @@ __global__ void __launch_bounds__(1024) k_grid_pass_split(SubstepParams sp, DevG
   float sx = 0.0f, sy = 0.0f;
 #pragma unroll
   for (int r = 0; r < 3; ++r) {
-    if (r >= rows.count) break;
     const std::uint32_t j1 = rows.end[r];
     for (std::uint32_t j = rows.begin[r]; j < j1; j += 32u) {
       const std::uint32_t e = min(j1, j + 32u);
