@@ -3,7 +3,7 @@
 # benchmarks on the device machine (one H100; CMake, ninja and nvcc but no Debian -dev
 # packages, so the header-only libraries come from .device-deps/, made by
 # ../shared/tools/device-deps and carried with the call).
-#   bench/run_gpu.sh OUT [build] [test] [sanitize] [bench-quick] [ab] [maxn] [curve] [sweeps] [bench]
+#   bench/run_gpu.sh OUT [build] [test] [sanitize] [bench-quick] [ab] [pairs] [maxn] [curve] [sweeps] [bench]
 # (bench = maxn + curve + sweeps; each takes minutes: one phase a device call.)
 # Each phase logs to OUT/<phase>.log; results (CSV, tables) go to OUT too.
 set -uo pipefail
@@ -12,9 +12,14 @@ shift
 phases=${*:-build test sanitize bench}
 mkdir -p "$out"
 deps=$PWD/.device-deps
-b=build-gpu
+b=${SPATIA_BUILD:-build-gpu}
 spatia=$b/bin/spatia
 has() { [[ " $phases " == *" $1 "* ]]; }
+# x,y,r: n circles of r 0.001 in the unit square, one of r 0.3 and one of r 0.05.
+mixed_radii_csv() {
+  awk -v n="$1" 'BEGIN { srand(7); print "x,y,r"; for (i = 0; i < n; ++i) printf "%.9f,%.9f,0.001\n", rand(), rand();
+                         print "0.5,0.5,0.3"; print "0.02,0.97,0.05" }'
+}
 
 if has build; then
   {
@@ -49,13 +54,16 @@ if has sanitize; then
       echo "$tool $be rc=$?" | tee -a "$out/sanitize.log"
     done
     $spatia particles run --scene uniform --n 2000 --frames 0 --backend grid -o "$out/u.csv" --quiet
-    for be in grid-gpu naive-gpu; do
-      timeout 120 compute-sanitizer --tool $tool --error-exitcode 99 \
-        $spatia particles pairs --input "$out/u.csv" --backend $be --output /dev/null >> "$out/sanitize.log" 2>&1
-      echo "$tool pairs $be rc=$?" | tee -a "$out/sanitize.log"
+    mixed_radii_csv 2000 > "$out/m.csv"  # three size classes for the grid query
+    for in in u m; do
+      for be in grid-gpu naive-gpu; do
+        timeout 120 compute-sanitizer --tool $tool --error-exitcode 99 $spatia particles pairs \
+          --input "$out/$in.csv" --backend $be --output /dev/null >> "$out/sanitize.log" 2>&1
+        echo "$tool pairs $in $be rc=$?" | tee -a "$out/sanitize.log"
+      done
     done
   done
-  rm -f "$out/u.csv"
+  rm -f "$out/u.csv" "$out/m.csv"
 fi
 
 bench() {  # name, then bench flags
@@ -83,6 +91,21 @@ if has ab; then
     bench ab_grid${ref:+_ref} --scene seed --backend grid-gpu --n 1000000,10000000 \
       --scale-world --sweep n --warmup 60 --frames 20 --kernels $ref
   done
+fi
+
+if has pairs; then
+  # The grid pair query where radii differ widely (size classes): one circle of r 0.3 and
+  # one of r 0.05 among 200,000 of r 0.001; every backend must give the same pairs.
+  mixed_radii_csv 200000 > "$out/big.csv"
+  for be in grid grid-gpu naive-gpu; do
+    { TIMEFORMAT="$be: %R s"; time $spatia particles pairs --input "$out/big.csv" --backend $be \
+      --threads "$(nproc)" --output "$out/pairs_$be.csv"; } 2>&1 | tee -a "$out/pairs_mixed.txt"
+  done
+  wc -l "$out"/pairs_*.csv | tee -a "$out/pairs_mixed.txt"
+  for be in grid-gpu naive-gpu; do
+    cmp "$out/pairs_grid.csv" "$out/pairs_$be.csv" && echo "$be = grid" | tee -a "$out/pairs_mixed.txt"
+  done
+  rm -f "$out/big.csv" "$out"/pairs_*.csv
 fi
 
 if has maxn || has bench; then

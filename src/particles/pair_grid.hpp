@@ -36,27 +36,40 @@ struct PairGrid {
 
   /// The grid for a non-empty, validated set of circles.
   static PairGrid make(const Circles& c) {
-    const std::size_t n = c.size();
-    double lx = c.x[0], hx = c.x[0], ly = c.y[0], hy = c.y[0], rmax = 0.0;
-    for (std::size_t i = 0; i < n; ++i) {
-      lx = std::min(lx, c.x[i]);
-      hx = std::max(hx, c.x[i]);
-      ly = std::min(ly, c.y[i]);
-      hy = std::max(hy, c.y[i]);
-      rmax = std::max(rmax, c.r[i]);
+    Extent e;
+    for (std::size_t i = 0; i < c.size(); ++i) e.add(c.x[i], c.y[i], c.r[i]);
+    return layout(e);
+  }
+
+  /// The circles' bounding box of centres, largest radius and count.
+  struct Extent {
+    double lx = std::numeric_limits<double>::infinity(), hx = -lx, ly = lx, hy = -lx;
+    double rmax = 0.0;
+    std::size_t n = 0;
+    void add(double x, double y, double r) {
+      lx = std::min(lx, x);
+      hx = std::max(hx, x);
+      ly = std::min(ly, y);
+      hy = std::max(hy, y);
+      rmax = std::max(rmax, r);
+      ++n;
     }
-    const double w = hx - lx;
-    const double h = hy - ly;
-    double cell = 2.0 * rmax * (1.0 + 1e-6);
-    const double max_cells = std::max(1024.0, 2.0 * static_cast<double>(n));
+  };
+
+  /// The grid over a non-empty extent.
+  static PairGrid layout(const Extent& e) {
+    const double w = e.hx - e.lx;
+    const double h = e.hy - e.ly;
+    double cell = 2.0 * e.rmax * (1.0 + 1e-6);
+    const double max_cells = std::max(1024.0, 2.0 * static_cast<double>(e.n));
     auto dims = [&](double cs, double extent) { return std::floor(extent / cs) + 1.0; };
     if (!std::isfinite(w) || !std::isfinite(h)) cell = std::numeric_limits<double>::infinity();
     while (std::isfinite(cell) && dims(cell, w) * dims(cell, h) > max_cells) {
       cell *= std::sqrt(dims(cell, w) * dims(cell, h) / max_cells) * 1.01;
     }
     PairGrid g;
-    g.lox = lx;
-    g.loy = ly;
+    g.lox = e.lx;
+    g.loy = e.ly;
     g.one_cell = !std::isfinite(cell);
     g.cols = g.one_cell ? 1 : static_cast<int>(dims(cell, w));
     g.rows = g.one_cell ? 1 : static_cast<int>(dims(cell, h));
@@ -64,6 +77,17 @@ struct PairGrid {
     return g;
   }
 };
+
+/// Size classes of the grid pair query. Where radii differ widely (one large circle among
+/// many small ones), one grid sized by the largest would crowd the small circles into few
+/// cells and test nearly every pair; so radii are split into classes a factor 4 apart, each
+/// with its own grid: class 0 holds (rmax / 4, rmax], class 1 (rmax / 16, rmax / 4], ...,
+/// the last everything smaller. One class where rmax <= 4 rmin.
+constexpr int kSizeClasses = 12;
+inline int size_class(double r, double rmax) {
+  const double q = std::floor(std::log2(rmax / r) / 2.0);
+  return static_cast<int>(std::clamp(q, 0.0, static_cast<double>(kSizeClasses - 1)));
+}
 
 /// The pair predicate: centre distance strictly less than the sum of the radii, in double.
 SPATIA_HD inline bool circles_overlap(double xi, double yi, double ri, double xj, double yj,

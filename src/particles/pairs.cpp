@@ -160,13 +160,9 @@ void pairs_across(const CellIndex& big, const CellIndex& small, ThreadPool& pool
   });
 }
 
-// Circles of similar size share one grid. Where radii differ widely (one large circle
-// among many small ones), a single grid sized by the largest would crowd the small ones
-// into few cells and test nearly every pair; so radii are split into classes a factor 4
-// apart (at most kClasses, the last taking everything smaller), each with its own grid,
-// and pairs across classes are found from the larger circle's side.
+// Circles of similar size share one grid; where radii differ by more than 4x, one grid per
+// size class (pair_grid.hpp), and pairs across classes found from the larger circle's side.
 std::vector<Pair> pairs_grid(const Circles& c, ThreadPool& pool) {
-  constexpr int kClasses = 12;
   const std::size_t n = c.size();
   double rmin = c.r[0], rmax = c.r[0];
   for (double r : c.r) {
@@ -180,13 +176,9 @@ std::vector<Pair> pairs_grid(const Circles& c, ThreadPool& pool) {
     ix.build();
     pairs_within(ix, pool, parts);
   } else {
-    auto class_of = [&](double r) {  // 0: (rmax / 4, rmax], 1: (rmax / 16, rmax / 4], ...
-      const double q = std::floor(std::log2(rmax / r) / 2.0);
-      return static_cast<int>(std::clamp(q, 0.0, static_cast<double>(kClasses - 1)));
-    };
-    std::vector<CellIndex> classes(kClasses);
+    std::vector<CellIndex> classes(kSizeClasses);
     for (std::size_t i = 0; i < n; ++i) {
-      CellIndex& ix = classes[static_cast<std::size_t>(class_of(c.r[i]))];
+      CellIndex& ix = classes[static_cast<std::size_t>(size_class(c.r[i], rmax))];
       ix.members.push_back(static_cast<std::uint32_t>(i));
       ix.sub.x.push_back(c.x[i]);
       ix.sub.y.push_back(c.y[i]);

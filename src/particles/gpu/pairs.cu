@@ -3,9 +3,13 @@
 // Both backends count each circle's partners first, turn the counts into output offsets
 // with a prefix sum, and then write the pairs, so the output is allocated once at its exact
 // size. naive-gpu: thread i tests every j > i (tiles through shared memory) and writes its
-// pairs in j order, so the output is sorted as written. grid-gpu: the circles are sorted by
-// cell of the same PairGrid the CPU uses; a thread per circle scans the 3×3 cells and keeps
-// partners with a larger index; the pairs are then radix-sorted as 64-bit (i, j) keys.
+// pairs in j order, so the output is sorted as written. grid-gpu: the CPU's size classes
+// (pair_grid.hpp), each with its own PairGrid, their cells numbered one after the other, so
+// one radix sort by cell puts every class's circles in cell order; a thread per circle scans
+// the 3×3 cells of its class's grid for partners with a larger index, and the cells of each
+// class of smaller circles that its reach covers for every partner there (each pair across
+// classes is found once, from the larger circle's side); the pairs are then radix-sorted as
+// 64-bit (i, j) keys.
 #include <cub/device/device_radix_sort.cuh>
 #include <cub/device/device_scan.cuh>
 
@@ -60,58 +64,131 @@ __global__ void k_naive_pairs(std::uint32_t n, const double* __restrict__ x,
 }
 
 // ---- grid ----
-__global__ void k_pair_keys(PairGrid g, std::uint32_t n, const double* __restrict__ x,
-                            const double* __restrict__ y, std::uint32_t* __restrict__ key,
-                            std::uint32_t* __restrict__ idx) {
+// The size classes present, in order (largest radii first), each a grid whose cells are
+// numbered from `base`.
+struct PairClass {
+  PairGrid g;
+  std::uint32_t base = 0;
+  double rmax = 0.0;
+};
+struct PairClasses {
+  PairClass c[kSizeClasses];
+  int count = 0;
+  std::uint32_t cells = 0;  // of all classes
+};
+
+__global__ void k_pair_keys(PairClasses cl, std::uint32_t n, const double* __restrict__ x,
+                            const double* __restrict__ y, const std::uint8_t* __restrict__ cls,
+                            std::uint32_t* __restrict__ key, std::uint32_t* __restrict__ idx) {
   const std::uint32_t i = blockIdx.x * blockDim.x + threadIdx.x;
   if (i >= n) return;
-  key[i] = g.key(x[i], y[i]);
+  const PairClass& c = cl.c[cls[i]];
+  key[i] = c.base + c.g.key(x[i], y[i]);
   idx[i] = i;
 }
 
-__global__ void k_pair_gather(std::uint32_t n, const std::uint32_t* __restrict__ key,
+// sorted[k] = circle idx[k]; start[c] = the first k whose key is >= c (start[cells] = n).
+__global__ void k_pair_gather(std::uint32_t n, std::uint32_t cells,
+                              const std::uint32_t* __restrict__ key,
                               const std::uint32_t* __restrict__ idx, const double* __restrict__ x,
                               const double* __restrict__ y, const double* __restrict__ r,
-                              double3* __restrict__ sorted, uint2* __restrict__ range) {
+                              double3* __restrict__ sorted, std::uint32_t* __restrict__ start) {
   const std::uint32_t k = blockIdx.x * blockDim.x + threadIdx.x;
   if (k >= n) return;
   const std::uint32_t i = idx[k];
   sorted[k] = make_double3(x[i], y[i], r[i]);
   const std::uint32_t c = key[k];
-  if (k == 0 || key[k - 1] != c) range[c].x = k;
-  if (k + 1 == n || key[k + 1] != c) range[c].y = k + 1;
+  if (k == 0 || key[k - 1] != c) {  // k starts c and the empty cells before it
+    for (std::uint32_t q = k == 0 ? 0u : key[k - 1] + 1u; q <= c; ++q) start[q] = k;
+  }
+  if (k + 1 == n)
+    for (std::uint32_t q = c + 1; q <= cells; ++q) start[q] = n;
+}
+
+// Circle k (sorted) against the circles of class `c` in cells [x0, x1] x [y0, y1] of its
+// grid; `after` keeps only partners with a larger index (pairs within a class).
+template <bool kWrite>
+__device__ inline void scan_cells(const PairClass& c, int x0, int x1, int y0, int y1,
+                                  std::uint32_t i, const double3& a, bool after,
+                                  const std::uint32_t* __restrict__ idx,
+                                  const double3* __restrict__ sorted,
+                                  const std::uint32_t* __restrict__ start, u64& found,
+                                  u64* __restrict__ out, u64& at) {
+  for (int yy = y0; yy <= y1; ++yy) {
+    const std::uint32_t row = c.base + static_cast<std::uint32_t>(yy) * static_cast<std::uint32_t>(c.g.cols);
+    const std::uint32_t t1 = start[row + static_cast<std::uint32_t>(x1) + 1u];
+    for (std::uint32_t t = start[row + static_cast<std::uint32_t>(x0)]; t < t1; ++t) {
+      const std::uint32_t j = idx[t];
+      if (after && j <= i) continue;
+      const double3 b = sorted[t];
+      if (circles_overlap(a.x, a.y, a.z, b.x, b.y, b.z)) {
+        if (kWrite) out[at++] = i < j ? (static_cast<u64>(i) << 32) | j : (static_cast<u64>(j) << 32) | i;
+        ++found;
+      }
+    }
+  }
 }
 
 template <bool kWrite>
-__global__ void k_grid_pairs(PairGrid g, std::uint32_t n, const std::uint32_t* __restrict__ key,
+__global__ void k_grid_pairs(PairClasses cl, std::uint32_t n, const std::uint8_t* __restrict__ cls,
+                             const std::uint32_t* __restrict__ key,
                              const std::uint32_t* __restrict__ idx,
-                             const double3* __restrict__ sorted, const uint2* __restrict__ range,
-                             u64* __restrict__ counts, const u64* __restrict__ offset,
-                             u64* __restrict__ out) {
+                             const double3* __restrict__ sorted,
+                             const std::uint32_t* __restrict__ start, u64* __restrict__ counts,
+                             const u64* __restrict__ offset, u64* __restrict__ out) {
   const std::uint32_t k = blockIdx.x * blockDim.x + threadIdx.x;
   if (k >= n) return;
   const std::uint32_t i = idx[k];
   const double3 a = sorted[k];
-  const std::uint32_t c = key[k];
-  const int cx = static_cast<int>(c % static_cast<std::uint32_t>(g.cols));
-  const int cy = static_cast<int>(c / static_cast<std::uint32_t>(g.cols));
+  const int own = cls[i];
+  const PairClass& c = cl.c[own];
+  const std::uint32_t local = key[k] - c.base;
+  const int cx = static_cast<int>(local % static_cast<std::uint32_t>(c.g.cols));
+  const int cy = static_cast<int>(local / static_cast<std::uint32_t>(c.g.cols));
   u64 found = 0;
-  u64 at = kWrite ? offset[i] : 0;
-  for (int yy = max(cy - 1, 0); yy <= min(cy + 1, g.rows - 1); ++yy) {
-    for (int xx = max(cx - 1, 0); xx <= min(cx + 1, g.cols - 1); ++xx) {
-      const uint2 rg = range[static_cast<std::size_t>(yy) * g.cols + xx];
-      for (std::uint32_t t = rg.x; t < rg.y; ++t) {
-        const std::uint32_t j = idx[t];
-        if (j <= i) continue;
-        const double3 b = sorted[t];
-        if (circles_overlap(a.x, a.y, a.z, b.x, b.y, b.z)) {
-          if (kWrite) out[at++] = (static_cast<u64>(i) << 32) | j;
-          ++found;
-        }
-      }
-    }
+  u64 at = kWrite ? offset[k] : 0;
+  scan_cells<kWrite>(c, max(cx - 1, 0), min(cx + 1, c.g.cols - 1), max(cy - 1, 0),
+                     min(cy + 1, c.g.rows - 1), i, a, true, idx, sorted, start, found, out, at);
+  for (int s = own + 1; s < cl.count; ++s) {  // the classes of smaller circles
+    const PairClass& sc = cl.c[s];
+    const PairGrid& g = sc.g;
+    const double reach = a.z + sc.rmax;
+    scan_cells<kWrite>(sc, g.coord(a.x - reach, g.lox, g.cols), g.coord(a.x + reach, g.lox, g.cols),
+                       g.coord(a.y - reach, g.loy, g.rows), g.coord(a.y + reach, g.loy, g.rows), i,
+                       a, false, idx, sorted, start, found, out, at);
   }
-  if (!kWrite) counts[i] = found;
+  if (!kWrite) counts[k] = found;
+}
+
+// The classes of the circles (one where rmax <= 4 rmin, as the CPU grid) and each circle's.
+PairClasses make_classes(const Circles& c, std::vector<std::uint8_t>& of) {
+  const std::size_t n = c.size();
+  double rmin = c.r[0], rmax = c.r[0];
+  for (double r : c.r) {
+    rmin = std::min(rmin, r);
+    rmax = std::max(rmax, r);
+  }
+  const bool one = rmax <= 4.0 * rmin;
+  PairGrid::Extent ext[kSizeClasses];
+  of.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const int s = one ? 0 : size_class(c.r[i], rmax);
+    of[i] = static_cast<std::uint8_t>(s);
+    ext[s].add(c.x[i], c.y[i], c.r[i]);
+  }
+  PairClasses cl;
+  int dense[kSizeClasses] = {};
+  for (int s = 0; s < kSizeClasses; ++s) {
+    if (ext[s].n == 0) continue;
+    PairClass& pc = cl.c[cl.count];
+    pc.g = PairGrid::layout(ext[s]);
+    pc.base = cl.cells;
+    pc.rmax = ext[s].rmax;
+    cl.cells += static_cast<std::uint32_t>(pc.g.cells());
+    dense[s] = cl.count++;
+  }
+  for (auto& s : of) s = static_cast<std::uint8_t>(dense[s]);
+  return cl;
 }
 
 // offsets = exclusive prefix sum of counts; returns the total.
@@ -180,22 +257,25 @@ Result<std::vector<Pair>> pairs_naive(const Circles& c) {
 Result<std::vector<Pair>> pairs_grid(const Circles& c) {
   const std::size_t n = c.size();
   const auto n32 = static_cast<std::uint32_t>(n);
-  const PairGrid g = PairGrid::make(c);
-  const std::size_t cells = g.cells();
+  std::vector<std::uint8_t> of;
+  const PairClasses cl = make_classes(c, of);
+  const std::size_t cells = cl.cells;
   Uploaded u;
   if (Status s = upload(c, u); !s) return s.error();
-  DeviceBuffer<std::uint32_t> key, idx, key_s, idx_s;
+  DeviceBuffer<std::uint8_t> cls;
+  DeviceBuffer<std::uint32_t> key, idx, key_s, idx_s, start;
   DeviceBuffer<double3> sorted;
-  DeviceBuffer<uint2> range;
   DeviceBuffer<u64> counts, offsets;
   for (auto* b : {&key, &idx, &key_s, &idx_s})
     if (Status s = b->reserve(n); !s) return s.error();
+  if (Status s = cls.reserve(n); !s) return s.error();
   if (Status s = sorted.reserve(n); !s) return s.error();
-  if (Status s = range.reserve(cells); !s) return s.error();
+  if (Status s = start.reserve(cells + 1); !s) return s.error();
   if (Status s = counts.reserve(n); !s) return s.error();
   if (Status s = offsets.reserve(n); !s) return s.error();
+  SPATIA_CUDA_TRY(cudaMemcpy(cls.data(), of.data(), n, cudaMemcpyHostToDevice));
   const unsigned nb = blocks_for(n, kBlock);
-  k_pair_keys<<<nb, kBlock>>>(g, n32, u.x.data(), u.y.data(), key.data(), idx.data());
+  k_pair_keys<<<nb, kBlock>>>(cl, n32, u.x.data(), u.y.data(), cls.data(), key.data(), idx.data());
   SPATIA_CUDA_LAUNCHED("k_pair_keys");
   int bits = 1;
   while (bits < 32 && (std::size_t{1} << bits) < cells) ++bits;
@@ -208,12 +288,11 @@ Result<std::vector<Pair>> pairs_grid(const Circles& c) {
     SPATIA_CUDA_TRY(cub::DeviceRadixSort::SortPairs(temp.data(), temp_bytes, key.data(), key_s.data(),
                                                     idx.data(), idx_s.data(), n, 0, bits));
   }
-  SPATIA_CUDA_TRY(cudaMemset(range.data(), 0, cells * sizeof(uint2)));
-  k_pair_gather<<<nb, kBlock>>>(n32, key_s.data(), idx_s.data(), u.x.data(), u.y.data(), u.r.data(),
-                                sorted.data(), range.data());
+  k_pair_gather<<<nb, kBlock>>>(n32, cl.cells, key_s.data(), idx_s.data(), u.x.data(), u.y.data(),
+                                u.r.data(), sorted.data(), start.data());
   SPATIA_CUDA_LAUNCHED("k_pair_gather");
-  k_grid_pairs<false><<<nb, kBlock>>>(g, n32, key_s.data(), idx_s.data(), sorted.data(), range.data(),
-                                      counts.data(), nullptr, nullptr);
+  k_grid_pairs<false><<<nb, kBlock>>>(cl, n32, cls.data(), key_s.data(), idx_s.data(), sorted.data(),
+                                      start.data(), counts.data(), nullptr, nullptr);
   SPATIA_CUDA_LAUNCHED("k_grid_pairs");
   auto total = scan_counts(counts, offsets, n);
   if (!total) return total.error();
@@ -223,8 +302,8 @@ Result<std::vector<Pair>> pairs_grid(const Circles& c) {
   DeviceBuffer<u64> out, out_sorted;
   if (Status s = out.reserve(*total); !s) return s.error();
   if (Status s = out_sorted.reserve(*total); !s) return s.error();
-  k_grid_pairs<true><<<nb, kBlock>>>(g, n32, key_s.data(), idx_s.data(), sorted.data(), range.data(),
-                                     nullptr, offsets.data(), out.data());
+  k_grid_pairs<true><<<nb, kBlock>>>(cl, n32, cls.data(), key_s.data(), idx_s.data(), sorted.data(),
+                                     start.data(), nullptr, offsets.data(), out.data());
   SPATIA_CUDA_LAUNCHED("k_grid_pairs");
   {
     int ibits = 1;
