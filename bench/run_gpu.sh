@@ -3,7 +3,7 @@
 # benchmarks on the device machine (one H100; CMake, ninja and nvcc but no Debian -dev
 # packages, so the header-only libraries come from .device-deps/, made by
 # ../shared/tools/device-deps and carried with the call).
-#   bench/run_gpu.sh OUT [build] [test] [sanitize] [bench-quick] [ab] [pairs] [maxn] [curve] [sweeps] [bench]
+#   bench/run_gpu.sh OUT [build] [test] [sanitize] [bench-quick] [ab] [pairs] [ncu] [maxn] [curve] [sweeps] [bench]
 # (bench = maxn + curve + sweeps; each takes minutes: one phase a device call.)
 # Each phase logs to OUT/<phase>.log; results (CSV, tables) go to OUT too.
 set -uo pipefail
@@ -106,6 +106,19 @@ if has pairs; then
     cmp "$out/pairs_grid.csv" "$out/pairs_$be.csv" && echo "$be = grid" | tee -a "$out/pairs_mixed.txt"
   done
   rm -f "$out/big.csv" "$out"/pairs_*.csv
+fi
+
+if has ncu; then
+  # Nsight Compute counters of grid-gpu's kernels at 10M after the pour and 60 frames
+  # (launch-skip passes the warm-up's launches): instructions issued against the issue
+  # rate, DRAM and L2 bytes, occupancy; what bounds the passes.
+  m=gpu__time_duration.sum,smsp__inst_executed.sum,smsp__thread_inst_executed.sum
+  m=$m,smsp__issue_active.avg.pct_of_peak_sustained_active,sm__warps_active.avg.pct_of_peak_sustained_active
+  m=$m,dram__bytes_read.sum,dram__bytes_write.sum,lts__t_bytes.sum,sm__cycles_elapsed.avg
+  ncu --metrics "$m" --launch-skip 2000 --launch-count 12 $spatia particles bench --quiet --plot '' \
+    --csv '' --scene seed --backend grid-gpu --n 10000000 --scale-world --sweep n --warmup 60 \
+    --frames 3 > "$out/ncu.txt" 2>&1
+  echo "ncu rc=$?"; grep -E "k_|duration|inst_executed|issue_active|warps_active|bytes" "$out/ncu.txt" | head -80
 fi
 
 if has maxn || has bench; then
