@@ -109,14 +109,14 @@ if has pairs; then
 fi
 
 if has ncu; then
-  # Nsight Compute counters of grid-gpu's kernels at 10M after the pour and 60 frames
-  # (launch-skip passes the warm-up's launches): instructions issued against the issue
-  # rate, DRAM and L2 bytes, occupancy; what bounds the passes.
+  # Nsight Compute counters of grid-gpu's kernels, a 10M lattice (a dense pile without a
+  # pour, so that --launch-skip lands ~25 frames in): instructions issued against the
+  # issue rate, DRAM and L2 bytes, occupancy; what bounds the passes.
   m=gpu__time_duration.sum,smsp__inst_executed.sum,smsp__thread_inst_executed.sum
   m=$m,smsp__issue_active.avg.pct_of_peak_sustained_active,sm__warps_active.avg.pct_of_peak_sustained_active
   m=$m,dram__bytes_read.sum,dram__bytes_write.sum,lts__t_bytes.sum,sm__cycles_elapsed.avg
-  ncu --metrics "$m" --launch-skip 2000 --launch-count 12 $spatia particles bench --quiet --plot '' \
-    --csv '' --scene seed --backend grid-gpu --n 10000000 --scale-world --sweep n --warmup 60 \
+  ncu --metrics "$m" --launch-skip 1500 --launch-count 14 $spatia particles bench --quiet --plot '' \
+    --csv '' --scene lattice --backend grid-gpu --n 10000000 --scale-world --sweep n --warmup 40 \
     --frames 3 > "$out/ncu.txt" 2>&1
   echo "ncu rc=$?"; grep -E "k_|duration|inst_executed|issue_active|warps_active|bytes" "$out/ncu.txt" | head -80
 fi
