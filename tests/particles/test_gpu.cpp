@@ -201,18 +201,21 @@ TEST(Gpu, grid_gpu_counting_sort_matches_radix_sort_bit_for_bit) {
   }
 }
 
-// The default path (counting sort, two-phase passes, integration fused into the last pass)
-// against the references (radix sort, one-phase passes, kernels apart) with mixed radii,
-// many particles a cell, coincident pairs and user forces; an even number of substeps (a
-// replayed graph) and an odd one (launched one by one).
+// The default path (counting sort, two-phase passes reading candidates from a block's
+// shared-memory tile, integration fused into the last pass) against the references (radix
+// sort, one-phase passes from global memory, kernels apart) with mixed radii, many
+// particles a cell, coincident pairs and user forces; an even number of substeps (a
+// replayed graph) and an odd one (launched one by one); blocks of 256, and of 32 and 1024,
+// whose tiles overflow in some blocks and not in others (those blocks read the state).
 TEST(Gpu, grid_gpu_matches_reference_kernels_with_mixed_radii) {
   SKIP_WITHOUT_GPU();
   for (const int substeps : {8, 3}) {
-    auto run = [substeps](bool reference) {
+    auto run = [substeps](bool reference, int block) {
       WorldDef d = def_for(Backend::grid_gpu);
       d.grid_cols = d.grid_rows = 0;  // cells fit the largest radius: small ones crowd them
       d.reference_kernels = reference;
       d.substeps = substeps;
+      d.gpu_block_size = block;
       World w = make(d);
       fill_mixed(w, 40000, 0.0005f, 0.004f, 9, 53);
       ParticleArrays& p = w.particles_mut();
@@ -222,11 +225,13 @@ TEST(Gpu, grid_gpu_matches_reference_kernels_with_mixed_radii) {
       for (int f = 0; f < 10; ++f) EXPECT_TRUE(w.step(pool).ok());
       return w;
     };
-    const World a = run(false);
-    const World b = run(true);
-    EXPECT_EQ(state_hash(a), state_hash(b))
-        << "substeps " << substeps << ", max diff " << max_state_diff(a, b);
-    EXPECT_EQ(state_stats(a).non_finite, 0u);
+    const World b = run(true, 256);
+    for (const int block : {256, 32, 1024}) {
+      const World a = run(false, block);
+      EXPECT_EQ(state_hash(a), state_hash(b)) << "substeps " << substeps << ", block " << block
+                                              << ", max diff " << max_state_diff(a, b);
+      EXPECT_EQ(state_stats(a).non_finite, 0u);
+    }
   }
 }
 
