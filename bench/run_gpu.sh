@@ -85,16 +85,12 @@ if has ab; then
   # The default kernels against their simple references, same machine, same run: naive-gpu's
   # warp kernel against one thread a particle; grid-gpu's counting sort and two-phase
   # passes against CUB's radix sort and one-phase passes.
-  # grid-gpu also without the passes' shared-memory tiles (SPATIA_GPU_TILE=0), the one
-  # change between the two.
   for ref in "" --reference-kernels; do
     bench ab_naive${ref:+_ref} --scene seed --backend naive-gpu \
       --n 2000,4000,8000,16000,32000,64000 --sweep n --warmup 10 --frames 10 $ref
     bench ab_grid${ref:+_ref} --scene seed --backend grid-gpu --n 1000000,10000000 \
       --scale-world --sweep n --warmup 60 --frames 20 --kernels $ref
   done
-  SPATIA_GPU_TILE=0 bench ab_grid_notile --scene seed --backend grid-gpu --n 1000000,10000000 \
-    --scale-world --sweep n --warmup 60 --frames 20 --kernels
 fi
 
 if has pairs; then

@@ -201,12 +201,10 @@ TEST(Gpu, grid_gpu_counting_sort_matches_radix_sort_bit_for_bit) {
   }
 }
 
-// The default path (counting sort, two-phase passes reading candidates from a block's
-// shared-memory tile, integration fused into the last pass) against the references (radix
-// sort, one-phase passes from global memory, kernels apart) with mixed radii, many
-// particles a cell, coincident pairs and user forces; an even number of substeps (a
-// replayed graph) and an odd one (launched one by one); blocks of 256, and of 32 and 1024,
-// whose tiles overflow in some blocks and not in others (those blocks read the state).
+// The default path (counting sort, two-phase passes, integration fused into the last pass)
+// against the references (radix sort, one-phase passes, kernels apart) with mixed radii,
+// many particles a cell, coincident pairs and user forces; an even number of substeps (a
+// replayed graph) and an odd one (launched one by one); blocks of 256, 32 and 1024.
 TEST(Gpu, grid_gpu_matches_reference_kernels_with_mixed_radii) {
   SKIP_WITHOUT_GPU();
   for (const int substeps : {8, 3}) {

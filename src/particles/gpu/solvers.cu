@@ -34,7 +34,6 @@
 
 #include <algorithm>
 #include <cstdint>
-#include <cstdlib>
 #include <cstring>
 #include <memory>
 #include <vector>
@@ -400,37 +399,11 @@ __global__ void k_reorder(std::uint32_t n, std::uint32_t cells,
     for (std::uint32_t q = c + 1; q <= cells; ++q) start[q] = n;
 }
 
-// The candidates of a particle sorted into cell c: the 3×3 cells around it, rows bottom-up,
-// cells left to right (the CPU grid's Jacobi order). A row's three cells are consecutive
-// keys, so their particles are one range of the sorted state: up to three ranges.
-// The rows of cells around cell c, bottom-up: rows r = 0, 1, 2 are y - 1, y, y + 1, each the
-// range of its three cells x - 1..x + 1 (consecutive keys); a row outside the grid is empty.
-// Fixed row slots, so that the callers' unrolled loops keep them in registers.
-struct CandidateRows {
-  std::uint32_t begin[3], end[3];
-};
-__device__ inline CandidateRows candidate_rows(const DevGrid& g, std::uint32_t c,
-                                               const std::uint32_t* __restrict__ start) {
-  const auto cols = static_cast<std::uint32_t>(g.cols);
-  const int cx = static_cast<int>(c % cols);
-  const int cy = static_cast<int>(c / cols);
-  const auto x0 = static_cast<std::uint32_t>(max(cx - 1, 0));
-  const auto x1 = static_cast<std::uint32_t>(min(cx + 1, g.cols - 1));
-  CandidateRows rows{};
-#pragma unroll
-  for (int r = 0; r < 3; ++r) {
-    const int yy = cy - 1 + r;
-    if (yy < 0 || yy >= g.rows) continue;
-    const std::uint32_t row = static_cast<std::uint32_t>(yy) * cols;
-    rows.begin[r] = start[row + x0];
-    rows.end[r] = start[row + x1 + 1u];
-  }
-  return rows;
-}
-
-// One Jacobi pass over the sorted state (the reference): particle k against its candidate
-// rows, one loop a row. Reads `in`; writes `out` (the next pass's input), or with kLast the
-// state's x, y and, after the boundary, px, py.
+// One Jacobi pass over the sorted state (the reference): particle k against the 3×3 cells around the cell
+// it was sorted into, rows bottom-up, cells left to right (the CPU grid's Jacobi order).
+// A row's three cells are consecutive keys, so their particles are one range: one loop a
+// row. Reads `in`; writes `out` (the next pass's input), or with kLast the state's x, y and,
+// after the boundary, px, py.
 template <bool kLast>
 __global__ void __launch_bounds__(1024) k_grid_pass(SubstepParams sp, DevGrid g, std::uint32_t n,
                             const std::uint32_t* __restrict__ key,
@@ -442,11 +415,15 @@ __global__ void __launch_bounds__(1024) k_grid_pass(SubstepParams sp, DevGrid g,
   if (k >= n) return;
   const float4 me = in[k];
   const std::uint32_t ik = __float_as_uint(me.w);
-  const CandidateRows rows = candidate_rows(g, key[k], start);
+  const std::uint32_t c = key[k];
+  const int cx = static_cast<int>(c % static_cast<std::uint32_t>(g.cols));
+  const int cy = static_cast<int>(c / static_cast<std::uint32_t>(g.cols));
+  const int x0 = max(cx - 1, 0), x1 = min(cx + 1, g.cols - 1);
   float sx = 0.0f, sy = 0.0f;
-#pragma unroll
-  for (int r = 0; r < 3; ++r) {
-    for (std::uint32_t j = rows.begin[r]; j < rows.end[r]; ++j) {
+  for (int yy = max(cy - 1, 0); yy <= min(cy + 1, g.rows - 1); ++yy) {
+    const std::uint32_t row = static_cast<std::uint32_t>(yy) * static_cast<std::uint32_t>(g.cols);
+    const std::uint32_t j1 = start[row + static_cast<std::uint32_t>(x1) + 1u];
+    for (std::uint32_t j = start[row + static_cast<std::uint32_t>(x0)]; j < j1; ++j) {
       if (j == k) continue;
       const float4 o = in[j];
       float pxa, pya;
@@ -475,89 +452,10 @@ __global__ void __launch_bounds__(1024) k_grid_pass(SubstepParams sp, DevGrid g,
 // the marked ones alone, in candidate order. A pair apart adds exactly nothing, so the
 // result is the reference pass's bit for bit; but a warp no longer pays the contact's
 // arithmetic for every candidate of its longest-listed lane, only for its most-touched.
-// load(t, r) gives candidate t of row r.
-template <class Load>
-__device__ inline void pass_sums(const SubstepParams& sp, std::uint32_t k, const float4& me,
-                                 const CandidateRows& rows, Load load, float& sx, float& sy) {
-  const std::uint32_t ik = __float_as_uint(me.w);
-#pragma unroll
-  for (int r = 0; r < 3; ++r) {
-    const std::uint32_t j1 = rows.end[r];
-    for (std::uint32_t j = rows.begin[r]; j < j1; j += 32u) {
-      const std::uint32_t e = min(j1, j + 32u);
-      unsigned hits = 0u;
-      for (std::uint32_t t = j; t < e; ++t) {
-        const float4 o = load(t, r);
-        const float dx = me.x - o.x;
-        const float dy = me.y - o.y;
-        const float rr = (me.z + o.z) * 1.0001f;
-        hits |= (t != k && dx * dx + dy * dy < rr * rr ? 1u : 0u) << (t - j);
-      }
-      while (hits != 0u) {
-        const std::uint32_t t = j + static_cast<std::uint32_t>(__ffs(static_cast<int>(hits)) - 1);
-        hits &= hits - 1u;
-        const float4 o = load(t, r);
-        float pxa, pya;
-        contact_push_a(me.x, me.y, me.z, o.x, o.y, o.z, sp.response,
-                       ik < __float_as_uint(o.w), pxa, pya);
-        sx += pxa;
-        sy += pya;
-      }
-    }
-  }
-}
-
-// A block's candidates staged in shared memory. The block's particles are consecutive in
-// cell order, cells c0..c1; every candidate row of theirs lies in one of three ranges of
-// the sorted state: cells c0 - 1 .. c1 + 1 shifted one row down (r = 0), not shifted
-// (r = 1) and one row up (r = 2). Each range is copied whole, so candidate t of row r sits at
-// t - begin[r] + at[r]; when the three do not fit (dense cells), the pass reads the state.
-struct BlockTile {
-  std::uint32_t begin[3], at[3];
-  bool fits;
-};
-__device__ inline BlockTile stage_tile(const DevGrid& g, std::uint32_t n,
-                                       const std::uint32_t* __restrict__ key,
-                                       const std::uint32_t* __restrict__ start,
-                                       const float4* __restrict__ in, float4* tile,
-                                       std::uint32_t cap) {
-  const std::uint32_t k0 = blockIdx.x * blockDim.x;
-  const std::uint32_t c0 = key[k0];
-  const std::uint32_t c1 = key[min(n, k0 + blockDim.x) - 1u];
-  const auto cols = static_cast<std::int64_t>(g.cols);
-  const auto last = static_cast<std::int64_t>(g.cols) * g.rows - 1;
-  BlockTile bt{};
-  std::uint32_t end[3];
-  std::uint32_t total = 0;
-#pragma unroll
-  for (int r = 0; r < 3; ++r) {
-    const std::int64_t lo = static_cast<std::int64_t>(c0) + (r - 1) * cols - 1;
-    const std::int64_t hi = static_cast<std::int64_t>(c1) + (r - 1) * cols + 1;
-    const auto a = static_cast<std::uint32_t>(lo < 0 ? 0 : lo > last ? last : lo);
-    const auto b = static_cast<std::uint32_t>(hi < 0 ? 0 : hi > last ? last : hi);
-    bt.begin[r] = start[a];
-    end[r] = max(start[b + 1u], bt.begin[r]);
-    bt.at[r] = total;
-    total += end[r] - bt.begin[r];
-  }
-  bt.fits = total <= cap;
-  if (bt.fits) {
-    for (std::uint32_t q = threadIdx.x; q < total; q += blockDim.x) {
-      const std::uint32_t t = q < bt.at[1]   ? bt.begin[0] + q
-                              : q < bt.at[2] ? bt.begin[1] + (q - bt.at[1])
-                                             : bt.begin[2] + (q - bt.at[2]);
-      tile[q] = in[t];
-    }
-  }
-  __syncthreads();
-  return bt;
-}
-
 // kOut: kToPack writes the next pass's input; kToState, the last pass, the state's x, y and,
 // after the boundary, px, py; kToStateThenIntegrate goes on into the next substep's
 // integration and cell key (k_integrate_key's work, the same arithmetic), saving that
-// kernel's pass over the state in every substep but a call's first. Launched with
-// `cap` float4s of dynamic shared memory for the block's tile.
+// kernel's pass over the state in every substep but a call's first.
 enum PassOut { kToPack, kToState, kToStateThenIntegrate };
 struct PassState {
   float *x, *y, *px, *py;
@@ -569,20 +467,40 @@ __global__ void __launch_bounds__(1024) k_grid_pass_split(SubstepParams sp, DevG
                             std::uint32_t n, const std::uint32_t* __restrict__ key,
                             const std::uint32_t* __restrict__ start,
                             const float4* __restrict__ in, float4* __restrict__ out,
-                            PassState st, std::uint32_t cap) {
-  extern __shared__ float4 cand_tile[];
-  float4* tile = cand_tile;
-  const BlockTile bt = stage_tile(g, n, key, start, in, tile, cap);
+                            PassState st) {
   const std::uint32_t k = blockIdx.x * blockDim.x + threadIdx.x;
   if (k >= n) return;
   const float4 me = in[k];
-  const CandidateRows rows = candidate_rows(g, key[k], start);
+  const std::uint32_t ik = __float_as_uint(me.w);
+  const std::uint32_t c = key[k];
+  const int cx = static_cast<int>(c % static_cast<std::uint32_t>(g.cols));
+  const int cy = static_cast<int>(c / static_cast<std::uint32_t>(g.cols));
+  const int x0 = max(cx - 1, 0), x1 = min(cx + 1, g.cols - 1);
   float sx = 0.0f, sy = 0.0f;
-  if (bt.fits) {
-    pass_sums(sp, k, me, rows,
-              [&](std::uint32_t t, int r) { return tile[t - bt.begin[r] + bt.at[r]]; }, sx, sy);
-  } else {
-    pass_sums(sp, k, me, rows, [&](std::uint32_t t, int) { return in[t]; }, sx, sy);
+  for (int yy = max(cy - 1, 0); yy <= min(cy + 1, g.rows - 1); ++yy) {
+    const std::uint32_t row = static_cast<std::uint32_t>(yy) * static_cast<std::uint32_t>(g.cols);
+    const std::uint32_t j1 = start[row + static_cast<std::uint32_t>(x1) + 1u];
+    for (std::uint32_t j = start[row + static_cast<std::uint32_t>(x0)]; j < j1; j += 32u) {
+      const std::uint32_t e = min(j1, j + 32u);
+      unsigned hits = 0u;
+      for (std::uint32_t t = j; t < e; ++t) {
+        const float4 o = in[t];
+        const float dx = me.x - o.x;
+        const float dy = me.y - o.y;
+        const float rr = (me.z + o.z) * 1.0001f;
+        hits |= (t != k && dx * dx + dy * dy < rr * rr ? 1u : 0u) << (t - j);
+      }
+      while (hits != 0u) {
+        const std::uint32_t t = j + static_cast<std::uint32_t>(__ffs(static_cast<int>(hits)) - 1);
+        hits &= hits - 1u;
+        const float4 o = in[t];
+        float pxa, pya;
+        contact_push_a(me.x, me.y, me.z, o.x, o.y, o.z, sp.response,
+                       ik < __float_as_uint(o.w), pxa, pya);
+        sx += pxa;
+        sy += pya;
+      }
+    }
   }
   float nx = me.x + sx, ny = me.y + sy;
   if constexpr (kOut == kToPack) {
@@ -960,10 +878,7 @@ class SlotsGpu final : public GpuSolverBase {
 // ---- grid-gpu ----
 class GridGpu final : public GpuSolverBase {
  public:
-  GridGpu() : GpuSolverBase(true) {
-    const char* t = std::getenv("SPATIA_GPU_TILE");
-    tiles_ = !(t && std::strcmp(t, "0") == 0);
-  }
+  GridGpu() : GpuSolverBase(true) {}
   Backend backend() const override { return Backend::grid_gpu; }
 
   ~GridGpu() override {
@@ -1139,12 +1054,8 @@ class GridGpu final : public GpuSolverBase {
         auto kernel = !last            ? k_grid_pass_split<kToPack>
                       : integrate_next ? k_grid_pass_split<kToStateThenIntegrate>
                                        : k_grid_pass_split<kToState>;
-        // The block's tile: four candidates a thread (its three ranges hold about three
-        // where cells hold one or two particles), at most 48 KiB. SPATIA_GPU_TILE=0 in the
-        // environment turns the tiles off (every block reads the state), for A/B runs.
-        const auto cap = tiles_ ? static_cast<std::uint32_t>(std::min(4 * bs, 3072)) : 0u;
-        kernel<<<nb, bs, cap * sizeof(float4), stream_>>>(sp, g, n, key_sorted_.data(),
-                                                          start_.data(), in, out, out_state, cap);
+        kernel<<<nb, bs, 0, stream_>>>(sp, g, n, key_sorted_.data(), start_.data(), in, out,
+                                       out_state);
         SPATIA_CUDA_LAUNCHED("k_grid_pass_split");
       }
       prof_.end(profile);
@@ -1231,7 +1142,6 @@ class GridGpu final : public GpuSolverBase {
   cudaStream_t stream_ = nullptr;
   cudaGraphExec_t graph_exec_ = nullptr;
   GraphKey graph_key_{};
-  bool tiles_ = true;  // the passes' shared-memory tiles (SPATIA_GPU_TILE=0: off)
 };
 
 }  // namespace
