@@ -38,9 +38,18 @@ int run_pairs(const PairsArgs& a) {
   auto pairs = find_pairs(*circles, *backend, pool);
   if (!pairs) return report(pairs.error());
 
+  // At most digits(largest index) twice, a comma and a newline a line: one allocation.
+  std::size_t digits = 1;
+  for (std::size_t v = circles->size(); v >= 10; v /= 10) ++digits;
   std::string text = "i,j\n";
-  text.reserve(8 + pairs->size() * 14);
-  for (const Pair& p : *pairs) fmt::format_to(std::back_inserter(text), "{},{}\n", p.i, p.j);
+  text.reserve(text.size() + pairs->size() * (2 * digits + 2));
+  for (const Pair& p : *pairs) {
+    const fmt::format_int i(p.i), j(p.j);
+    text.append(i.data(), i.size());
+    text.push_back(',');
+    text.append(j.data(), j.size());
+    text.push_back('\n');
+  }
   if (a.output.empty()) {
     if (std::fwrite(text.data(), 1, text.size(), stdout) != text.size() || std::fflush(stdout) != 0) {
       return report(Error{ErrorCode::io, "cannot write to standard output"});

@@ -4,6 +4,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <array>
 #include <charconv>
 #include <cmath>
@@ -185,6 +186,19 @@ Result<ParticleRows> parse_rows(std::string_view text, const std::string& source
       }
       columns = n;
       have_header = true;
+      {
+        // At most one row a line: room for all of them at once (sized by the text in
+        // memory, not by anything the file claims), so the columns are not regrown.
+        const char* rest = text.data() + std::min(pos, text.size());
+        const auto lines =
+            static_cast<std::size_t>(std::count(rest, text.data() + text.size(), '\n')) + 1;
+        const std::size_t rows = std::min(lines, std::size_t{1} << 31);
+        for (auto* v : {&out.circles.x, &out.circles.y, &out.circles.r}) v->reserve(rows);
+        if (wanted == 5) {
+          out.vx.reserve(rows);
+          out.vy.reserve(rows);
+        }
+      }
       continue;
     }
     if (n != columns) {

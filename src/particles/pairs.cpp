@@ -37,6 +37,26 @@ std::vector<Pair> concat(std::vector<std::vector<Pair>>& parts) {
   return out;
 }
 
+// The pairs of all parts in (i, j) order: a counting sort by i straight from the parts (no
+// concatenated copy), then each i's few partners sorted by j. Linear in the pairs where a
+// comparison sort of millions of them was a tenth of a large query's time.
+std::vector<Pair> sort_by_i_then_j(const std::vector<std::vector<Pair>>& parts, std::size_t n) {
+  std::vector<std::size_t> start(n + 1, 0);
+  for (const auto& part : parts)
+    for (const Pair& p : part) ++start[p.i + 1];
+  for (std::size_t i = 0; i < n; ++i) start[i + 1] += start[i];
+  std::vector<Pair> out(start[n]);
+  std::vector<std::size_t> at(start.begin(), start.end() - 1);
+  for (const auto& part : parts)
+    for (const Pair& p : part) out[at[p.i]++] = p;
+  for (std::size_t i = 0; i < n; ++i) {
+    auto b = out.begin() + static_cast<std::ptrdiff_t>(start[i]);
+    auto e = out.begin() + static_cast<std::ptrdiff_t>(start[i + 1]);
+    std::sort(b, e, [](const Pair& x, const Pair& y) { return x.j < y.j; });
+  }
+  return out;
+}
+
 std::vector<Pair> pairs_naive(const Circles& c, ThreadPool& pool) {
   const std::size_t n = c.size();
   const std::size_t chunks = std::min<std::size_t>(n, static_cast<std::size_t>(pool.size()) * 8);
@@ -194,10 +214,7 @@ std::vector<Pair> pairs_grid(const Circles& c, ThreadPool& pool) {
       for (std::size_t b = a + 1; b < classes.size(); ++b) pairs_across(classes[a], classes[b], pool, parts);
     }
   }
-  std::vector<Pair> all = concat(parts);
-  std::sort(all.begin(), all.end(),
-            [](const Pair& a, const Pair& b) { return a.i != b.i ? a.i < b.i : a.j < b.j; });
-  return all;
+  return sort_by_i_then_j(parts, n);
 }
 
 }  // namespace
