@@ -187,12 +187,16 @@ Result<ParticleRows> parse_rows(std::string_view text, const std::string& source
       columns = n;
       have_header = true;
       {
-        // At most one row a line: room for all of them at once (sized by the text in
-        // memory, not by anything the file claims), so the columns are not regrown.
-        const char* rest = text.data() + std::min(pos, text.size());
+        // At most one row a line, and a row is at least n + wanted bytes (its delimiters,
+        // one character a number read, the newline): room for all of them at once, sized
+        // by the text in memory (never more than the rows themselves would take), so the
+        // columns are not regrown.
+        const std::size_t rest_bytes = text.size() - std::min(pos, text.size());
+        const char* rest = text.data() + (text.size() - rest_bytes);
         const auto lines =
-            static_cast<std::size_t>(std::count(rest, text.data() + text.size(), '\n')) + 1;
-        const std::size_t rows = std::min(lines, std::size_t{1} << 31);
+            static_cast<std::size_t>(std::count(rest, rest + rest_bytes, '\n')) + 1;
+        const std::size_t min_row = n + static_cast<std::size_t>(wanted);
+        const std::size_t rows = std::min({lines, rest_bytes / min_row + 1, std::size_t{1} << 31});
         for (auto* v : {&out.circles.x, &out.circles.y, &out.circles.r}) v->reserve(rows);
         if (wanted == 5) {
           out.vx.reserve(rows);
