@@ -191,10 +191,10 @@ Result<ParticleRows> parse_rows(std::string_view text, const std::string& source
         // one character a number read, the newline): room for all of them at once, sized
         // by the text in memory (never more than the rows themselves would take), so the
         // columns are not regrown.
-        const std::size_t rest_bytes = text.size() - std::min(pos, text.size());
-        const char* rest = text.data() + (text.size() - rest_bytes);
-        const auto lines =
-            static_cast<std::size_t>(std::count(rest, rest + rest_bytes, '\n')) + 1;
+        const char* rest = text.data() + std::min(pos, text.size());
+        const char* end = text.data() + text.size();
+        const auto rest_bytes = static_cast<std::size_t>(end - rest);
+        const auto lines = static_cast<std::size_t>(std::count(rest, end, '\n')) + 1;
         const std::size_t min_row = n + static_cast<std::size_t>(wanted);
         const std::size_t rows = std::min({lines, rest_bytes / min_row + 1, std::size_t{1} << 31});
         for (auto* v : {&out.circles.x, &out.circles.y, &out.circles.r}) v->reserve(rows);

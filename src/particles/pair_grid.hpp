@@ -84,10 +84,26 @@ struct PairGrid {
 /// with its own grid: class 0 holds (rmax / 4, rmax], class 1 (rmax / 16, rmax / 4], ...,
 /// the last everything smaller. One class where rmax <= 4 rmin.
 constexpr int kSizeClasses = 12;
-inline int size_class(double r, double rmax) {
-  const double q = std::floor(std::log2(rmax / r) / 2.0);
-  return static_cast<int>(std::clamp(q, 0.0, static_cast<double>(kSizeClasses - 1)));
-}
+struct SizeClasses {
+  double rmax = 0.0;
+  bool one = true;  // every circle in class 0
+
+  /// The rule for a non-empty, validated set of circles.
+  static SizeClasses of(const Circles& c) {
+    double rmin = c.r[0], rmax = c.r[0];
+    for (double r : c.r) {
+      rmin = std::min(rmin, r);
+      rmax = std::max(rmax, r);
+    }
+    return SizeClasses{rmax, rmax <= 4.0 * rmin};
+  }
+  /// The class of radius r.
+  int operator()(double r) const {
+    if (one) return 0;
+    const double q = std::floor(std::log2(rmax / r) / 2.0);
+    return static_cast<int>(std::clamp(q, 0.0, static_cast<double>(kSizeClasses - 1)));
+  }
+};
 
 /// The pair predicate: centre distance strictly less than the sum of the radii, in double.
 SPATIA_HD inline bool circles_overlap(double xi, double yi, double ri, double xj, double yj,

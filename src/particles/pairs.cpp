@@ -184,13 +184,9 @@ void pairs_across(const CellIndex& big, const CellIndex& small, ThreadPool& pool
 // size class (pair_grid.hpp), and pairs across classes found from the larger circle's side.
 std::vector<Pair> pairs_grid(const Circles& c, ThreadPool& pool) {
   const std::size_t n = c.size();
-  double rmin = c.r[0], rmax = c.r[0];
-  for (double r : c.r) {
-    rmin = std::min(rmin, r);
-    rmax = std::max(rmax, r);
-  }
+  const SizeClasses class_of = SizeClasses::of(c);
   std::vector<std::vector<Pair>> parts;
-  if (rmax <= 4.0 * rmin) {  // the common case: one class, no copies
+  if (class_of.one) {  // the common case: one class, no copies
     CellIndex ix;
     ix.all = &c;
     ix.build();
@@ -198,7 +194,7 @@ std::vector<Pair> pairs_grid(const Circles& c, ThreadPool& pool) {
   } else {
     std::vector<CellIndex> classes(kSizeClasses);
     for (std::size_t i = 0; i < n; ++i) {
-      CellIndex& ix = classes[static_cast<std::size_t>(size_class(c.r[i], rmax))];
+      CellIndex& ix = classes[static_cast<std::size_t>(class_of(c.r[i]))];
       ix.members.push_back(static_cast<std::uint32_t>(i));
       ix.sub.x.push_back(c.x[i]);
       ix.sub.y.push_back(c.y[i]);

@@ -160,19 +160,14 @@ __global__ void k_grid_pairs(PairClasses cl, std::uint32_t n, const std::uint8_t
   if (!kWrite) counts[k] = found;
 }
 
-// The classes of the circles (one where rmax <= 4 rmin, as the CPU grid) and each circle's.
+// The classes of the circles (the CPU grid's SizeClasses) and each circle's.
 PairClasses make_classes(const Circles& c, std::vector<std::uint8_t>& of) {
   const std::size_t n = c.size();
-  double rmin = c.r[0], rmax = c.r[0];
-  for (double r : c.r) {
-    rmin = std::min(rmin, r);
-    rmax = std::max(rmax, r);
-  }
-  const bool one = rmax <= 4.0 * rmin;
+  const SizeClasses class_of = SizeClasses::of(c);
   PairGrid::Extent ext[kSizeClasses];
   of.resize(n);
   for (std::size_t i = 0; i < n; ++i) {
-    const int s = one ? 0 : size_class(c.r[i], rmax);
+    const int s = class_of(c.r[i]);
     of[i] = static_cast<std::uint8_t>(s);
     ext[s].add(c.x[i], c.y[i], c.r[i]);
   }
