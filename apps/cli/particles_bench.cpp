@@ -96,7 +96,97 @@ struct RunResult {
   }
 };
 
-Result<RunResult> run_one(const BenchArgs& a, const RunSpec& spec) {
+// The state a run's timed frames start from: poured and warmed up with the grid backend
+// (on the GPU for a GPU backend). Runs that differ only in backend, thread count or grid
+// start from the same state, so it is made once and kept for the runs after it: the CPU
+// grid gives the same bits on any number of threads, so warming up on all of them gives
+// every run exactly the state that warming up on its own thread count would.
+struct WarmStart {
+  std::string key;  // empty: nothing kept
+  particles::WorldDef def;
+  particles::ParticleArrays p;
+  Backend warmed_on = Backend::grid;
+  int fill_frames = 0;
+};
+
+// --fill-on-gpu: CPU backends too, where a device is present (at millions of particles the
+// pour takes a thousand frames and more; only the timed frames run on the CPU).
+Backend warm_backend(const BenchArgs& a, const RunSpec& spec) {
+  const bool on_gpu = particles::is_gpu(spec.backend) ||
+                      (a.fill_on_gpu && particles::backend_available(Backend::grid_gpu));
+  return on_gpu ? Backend::grid_gpu : Backend::grid;
+}
+
+std::string warm_key(const RunSpec& spec, Backend warm) {
+  return fmt::format("{}/{}/{}/{}/{}/{}", static_cast<int>(spec.scene), spec.n, spec.scale_world,
+                     spec.warmup, particles::backend_name(warm),
+                     particles::is_gpu(warm) ? spec.block : 0);
+}
+
+// A world holding the warm start's particles, bit for bit, in the warm-up's world (bounds,
+// container) with the run's own block size; the caller sets the run's backend.
+Result<particles::World> restore(const WarmStart& w, int block) {
+  particles::WorldDef def = w.def;
+  def.backend = Backend::grid;
+  def.gpu_block_size = block;
+  auto world = particles::World::create(def);
+  if (!world) return world.error();
+  world->reserve(w.p.size());
+  for (std::size_t i = 0; i < w.p.size(); ++i) {
+    if (Status s = world->add({w.p.x[i], w.p.y[i]}, w.p.r[i]); !s) return s.error();
+  }
+  particles::ParticleArrays& p = world->particles_mut();
+  std::copy(w.p.px.begin(), w.p.px.end(), p.px.begin());
+  std::copy(w.p.py.begin(), w.p.py.end(), p.py.begin());
+  std::copy(w.p.ax.begin(), w.p.ax.end(), p.ax.begin());
+  std::copy(w.p.ay.begin(), w.p.ay.end(), p.ay.begin());
+  return world;
+}
+
+Result<particles::World> warm_world(const BenchArgs& a, const RunSpec& spec,
+                                    particles::WorldDef def, ThreadPool& warm_pool,
+                                    WarmStart& cache, RunResult& r) {
+  const Backend warm = warm_backend(a, spec);
+  const std::string key = warm_key(spec, warm);
+  if (cache.key != key) {
+    scenes::ParticleSceneDef sd;
+    sd.scene = spec.scene;
+    sd.n = spec.n;
+    sd.radius = a.radius;
+    sd.radius_max = a.radius_max;
+    sd.seed = a.seed;
+    sd.scale_world = spec.scale_world;
+    auto st = scenes::make_particle_scene(sd, def);
+    if (!st) return st.error();
+    // Pour until every particle is in (seed scene) and warm up, then hand the state to
+    // the backend under test. (Warming up the O(N²) backends themselves would cost
+    // minutes and measure nothing more.)
+    if (Status s = st->world.set_backend(warm); !s) return s.error();
+    int fill = 0;
+    while (st->emitting()) {
+      if (Status s = st->step(warm_pool); !s) return s.error();
+      ++fill;
+    }
+    for (int f = 0; f < spec.warmup; ++f) {
+      if (Status s = st->step(warm_pool); !s) return s.error();
+    }
+    cache.key.clear();
+    cache.def = st->world.def();
+    cache.p = st->world.particles();
+    cache.warmed_on = warm;
+    cache.fill_frames = fill;
+    cache.key = key;
+    r.warmed_on = warm;
+    r.fill_frames = fill;
+    return std::move(st->world);  // the first run takes the warmed world itself
+  }
+  r.warmed_on = cache.warmed_on;
+  r.fill_frames = cache.fill_frames;
+  return restore(cache, spec.block);
+}
+
+Result<RunResult> run_one(const BenchArgs& a, const RunSpec& spec, ThreadPool& warm_pool,
+                          WarmStart& cache) {
   particles::WorldDef def = particles::default_world_def();
   def.substeps = a.substeps;
   def.iterations = a.iterations;
@@ -110,47 +200,20 @@ Result<RunResult> run_one(const BenchArgs& a, const RunSpec& spec) {
   auto mode = particles::parse_solver_mode(a.solver);
   if (!mode) return mode.error();
   def.solver = *mode;
-  scenes::ParticleSceneDef sd;
-  sd.scene = spec.scene;
-  sd.n = spec.n;
-  sd.radius = a.radius;
-  sd.radius_max = a.radius_max;
-  sd.seed = a.seed;
-  sd.scale_world = spec.scale_world;
-  auto st = scenes::make_particle_scene(sd, def);
-  if (!st) return st.error();
-  ThreadPool pool(spec.threads);
   RunResult r;
   r.spec = spec;
-  // Pour until every particle is in (seed scene) and warm up with the grid backend (on the
-  // GPU for a GPU backend), then switch to the backend under test and time it on that same
-  // state. (Warming up the O(N²) backends themselves would cost minutes and measure
-  // nothing more.)
-  // --fill-on-gpu: CPU backends too, where a device is present (at millions of particles
-  // the pour takes a thousand frames and more; only the timed frames run on the CPU).
-  const bool on_gpu = particles::is_gpu(spec.backend) ||
-                      (a.fill_on_gpu && particles::backend_available(Backend::grid_gpu));
-  const Backend warm = on_gpu ? Backend::grid_gpu : Backend::grid;
-  r.warmed_on = warm;
-  if (Status s = st->world.set_backend(warm); !s) return s.error();
-  int fill = 0;
-  while (st->emitting()) {
-    if (Status s = st->step(pool); !s) return s.error();
-    ++fill;
-  }
-  r.fill_frames = fill;
-  for (int f = 0; f < spec.warmup; ++f) {
-    if (Status s = st->step(pool); !s) return s.error();
-  }
-  if (Status s = st->world.set_backend(spec.backend); !s) return s.error();
+  auto world = warm_world(a, spec, def, warm_pool, cache, r);
+  if (!world) return world.error();
+  ThreadPool pool(spec.threads);
+  if (Status s = world->set_backend(spec.backend); !s) return s.error();
   if (spec.ratio > 0.0) {
-    const Box2 b = st->world.def().bounds;
-    const double cell = spec.ratio * 2.0 * st->world.max_radius();
+    const Box2 b = world->def().bounds;
+    const double cell = spec.ratio * 2.0 * world->max_radius();
     const int cols = std::max(1, static_cast<int>(std::floor(b.width() / cell)));
     const int rows = std::max(1, static_cast<int>(std::floor(b.height() / cell)));
-    if (Status s = st->world.set_grid(cols, rows); !s) return s.error();
+    if (Status s = world->set_grid(cols, rows); !s) return s.error();
   } else if (spec.grid != a.grid && !spec.scale_world) {  // scaled worlds keep their own grid
-    if (Status s = st->world.set_grid(spec.grid, spec.grid); !s) return s.error();
+    if (Status s = world->set_grid(spec.grid, spec.grid); !s) return s.error();
   }
   std::vector<double> ms;
   std::vector<particles::StepStats> phases;
@@ -161,18 +224,18 @@ Result<RunResult> run_one(const BenchArgs& a, const RunSpec& spec) {
   Stopwatch budget;
   for (int f = 0; f < spec.frames; ++f) {
     Stopwatch sw;
-    if (Status s = st->world.step(pool); !s) return s.error();
+    if (Status s = world->step(pool); !s) return s.error();
     ms.push_back(sw.seconds() * 1e3);
-    phases.push_back(st->world.last_step_stats());
-    r.grid_overflow = std::max(r.grid_overflow, st->world.last_step_stats().grid_overflow);
-    if (f == overlap_frame) r.overlap = particles::overlap_stats(st->world, pool);
+    phases.push_back(world->last_step_stats());
+    r.grid_overflow = std::max(r.grid_overflow, world->last_step_stats().grid_overflow);
+    if (f == overlap_frame) r.overlap = particles::overlap_stats(*world, pool);
     if (f >= 2 && budget.seconds() > a.max_seconds) break;  // at least 3 frames
   }
   if (a.kernels && particles::is_gpu(spec.backend)) {
-    st->world.set_profiling(true);
-    if (Status s = st->world.step(pool); !s) return s.error();
-    r.kernels = st->world.last_step_stats();
-    st->world.set_profiling(false);
+    world->set_profiling(true);
+    if (Status s = world->step(pool); !s) return s.error();
+    r.kernels = world->last_step_stats();
+    world->set_profiling(false);
   }
   r.frames_timed = static_cast<int>(ms.size());
   r.ms_per_frame = median(ms);
@@ -181,13 +244,13 @@ Result<RunResult> run_one(const BenchArgs& a, const RunSpec& spec) {
   for (std::size_t k = 0; k < ms.size(); ++k)
     if (std::abs(ms[k] - r.ms_per_frame) < std::abs(ms[best] - r.ms_per_frame)) best = k;
   if (!phases.empty()) r.phases = phases[best];
-  r.bytes_per_particle = st->world.bytes_per_particle();
+  r.bytes_per_particle = world->bytes_per_particle();
   r.device_bytes_per_particle =
-      static_cast<double>(st->world.device_bytes()) / static_cast<double>(std::max<std::size_t>(st->world.size(), 1));
-  r.grid_cols = st->world.grid_cols();
-  r.grid_rows = st->world.grid_rows();
-  const float cell = st->world.def().bounds.width() / static_cast<float>(r.grid_cols);
-  r.cell_over_d = cell / (2.0 * st->world.max_radius());
+      static_cast<double>(world->device_bytes()) / static_cast<double>(std::max<std::size_t>(world->size(), 1));
+  r.grid_cols = world->grid_cols();
+  r.grid_rows = world->grid_rows();
+  const float cell = world->def().bounds.width() / static_cast<float>(r.grid_cols);
+  r.cell_over_d = cell / (2.0 * world->max_radius());
   return r;
 }
 
@@ -450,11 +513,18 @@ int run_bench(BenchArgs a, const std::vector<std::string>& n_raw,
       print_row(a, r);
     }
   };
+  // Runs that start from the same warm state one after another (see WarmStart).
+  std::stable_sort(plan.begin(), plan.end(), [&](const RunSpec& x, const RunSpec& y) {
+    if (x.n != y.n) return x.n < y.n;
+    return warm_key(x, warm_backend(a, x)) < warm_key(y, warm_backend(a, y));
+  });
+  ThreadPool warm_pool(tmax);
+  WarmStart cache;
   std::size_t done = 0;
   for (const RunSpec& spec : plan) {
     progress.set_label(fmt::format("particles bench {} {} t={} n={}", spec.sweep,
                                    particles::backend_name(spec.backend), spec.threads, spec.n));
-    auto r = run_one(a, spec);
+    auto r = run_one(a, spec, warm_pool, cache);
     if (!r) return report(r.error());
     emit(*r);
     progress.set(++done);
@@ -472,7 +542,7 @@ int run_bench(BenchArgs a, const std::vector<std::string>& n_raw,
                      std::min(a.frames, 10), a.block};
         progress.set_label(fmt::format("particles bench maxn {} t={} n={}",
                                        particles::backend_name(b), tmax, pn));
-        auto r = run_one(a, spec);
+        auto r = run_one(a, spec, warm_pool, cache);
         progress.set(++done);
         if (!r) return r.error();
         const bool ok = r->ms_per_frame <= budget_ms;

@@ -35,6 +35,7 @@ struct RunArgs {
   bool json = false;
   bool quiet = false;
   bool scale_world = false;
+  bool reference_kernels = false;
   std::vector<double> bounds;  // x0, y0, x1, y1; empty: the study's [-1,1]²
   bool grid_set = false;       // --grid given (else automatic cells with --bounds)
 };
@@ -72,6 +73,7 @@ int run_sim(const RunArgs& a) {
   }
   def.backend = *backend;
   def.solver = *mode;
+  def.reference_kernels = a.reference_kernels;
   def.substeps = a.substeps;
   def.iterations = a.iterations;
   // The study's 300x300 fits its world; another world gets cells from the largest
@@ -182,6 +184,8 @@ void add_particles_run(CLI::App& group, std::function<int()>& run) {
   cmd->add_option("--output,-o", a->output, "Final state as CSV x,y,r,vx,vy");
   cmd->add_flag("--scale-world", a->scale_world, "Grow the world with N (study density)");
   cmd->add_flag("--json", a->json, "Print the summary as one JSON object on stdout");
+  cmd->add_flag("--reference-kernels", a->reference_kernels,
+                "Use the scalar reference loops instead of the vector ones (same result)");
   cmd->add_flag("--quiet", a->quiet, "No progress bar or summary");
   cmd->callback([a, cmd, &run] {
     a->grid_set = cmd->get_option("--grid")->count() > 0;

@@ -218,6 +218,34 @@ TEST(Cli, bench_overlap_does_not_depend_on_how_many_frames_were_timed) {
   EXPECT_EQ(jc["contacts"], ja["contacts"]);
 }
 
+// A bench of several runs warms each size up once and starts every run of that size from
+// that state: each run must report what it reports when it is the only one (the same
+// state, so the same overlap and contacts, to the bit).
+TEST(Cli, bench_runs_sharing_a_warm_start_match_the_same_runs_alone) {
+  const std::string common = " --scene lattice --warmup 6 --frames 3 --sweep n "
+                             "--json --quiet --plot '' --csv ''";
+  Outcome all = run("particles bench --backend naive,grid --threads 1,2 --n 400,900" + common);
+  ASSERT_EQ(all.code, 0) << all.err;
+  std::istringstream lines(all.out);
+  std::string line;
+  int checked = 0;
+  while (std::getline(lines, line)) {
+    const auto j = nlohmann::json::parse(line);
+    const std::string one = "particles bench --backend " + j["backend"].get<std::string>() +
+                            " --threads " + std::to_string(j["threads"].get<int>()) + " --n " +
+                            std::to_string(j["n"].get<std::size_t>()) + common;
+    Outcome alone = run(one);
+    ASSERT_EQ(alone.code, 0) << alone.err;
+    const auto k = nlohmann::json::parse(alone.out);
+    EXPECT_GT(k["contacts"].get<double>(), 0.0) << one;
+    EXPECT_EQ(k["mean_pen_over_d"].get<double>(), j["mean_pen_over_d"].get<double>()) << one;
+    EXPECT_EQ(k["max_pen_over_d"].get<double>(), j["max_pen_over_d"].get<double>()) << one;
+    EXPECT_EQ(k["contacts"], j["contacts"]) << one;
+    ++checked;
+  }
+  EXPECT_EQ(checked, 8);  // 2 backends x 2 thread counts x 2 sizes
+}
+
 }  // namespace
 
 #ifdef SPATIA_TEST_ISO
