@@ -4,54 +4,201 @@
 // started with, and writes only itself, so threads (which split the particles into
 // contiguous ranges) never share a write and the result does not depend on their number.
 //
-// The inner loop first tests a block of kBlock candidates for overlap with no branches
-// (the compiler vectorises it), and only a block with a hit — a few per particle — goes
-// through the scalar contact_push. The snapshot arrays are padded to a whole block with
-// far-away sentinels.
+// The inner loop first tests a block of kBlock candidates for overlap with no branches (one
+// vector compare), and only the candidates that hit — a few per particle — go through the
+// scalar contact_push, in index order. The snapshot arrays are padded to a whole block
+// with far-away sentinels.
 #include <algorithm>
+#include <cstdint>
 #include <limits>
 #include <vector>
 
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
+
 #include "contact.hpp"
+#include "naive_scan.hpp"
 #include "solver.hpp"
 #include "spatia/core/timer.hpp"
 
 namespace spatia::particles {
+
+namespace naive_scan {
 namespace {
+constexpr float kWiden = 1.0001f;
+}  // namespace
 
-constexpr std::size_t kBlock = 16;
+// Every version computes, lane by lane, d2 = dx*dx + dy*dy and rr = ar*w + r*w, and flags
+// d2 < rr*rr: the same operations, so the same masks.
 
-// Index of the first block at or after `from` holding a candidate that overlaps
-// (ax, ay, ar), or `blocks`. Written with GCC/Clang vector types so that it becomes 16-wide
-// (or 2x8-wide) compares on every x86 level the clones target.
-using v16f = float __attribute__((vector_size(64)));
-using v16i = int __attribute__((vector_size(64)));
-
-#if defined(__x86_64__) && !defined(__SANITIZE_ADDRESS__) && !defined(__SANITIZE_THREAD__)
-__attribute__((target_clones("avx512f", "avx2", "default")))
-#endif
-std::size_t
-first_hit_block(const float* __restrict x, const float* __restrict y, const float* __restrict r,
-                std::size_t blocks, std::size_t from, float ax, float ay, float ar) {
+std::size_t plain(const float* x, const float* y, const float* r, std::size_t blocks,
+                  std::size_t from, float ax, float ay, float ar, std::uint32_t& mask) {
+  const float arw = ar * kWiden;
   for (std::size_t blk = from; blk < blocks; ++blk) {
-    v16f bx, by, br;
-    __builtin_memcpy(&bx, x + blk * kBlock, sizeof bx);
-    __builtin_memcpy(&by, y + blk * kBlock, sizeof by);
-    __builtin_memcpy(&br, r + blk * kBlock, sizeof br);
-    const v16f dx = ax - bx;
-    const v16f dy = ay - by;
-    // A hair wider than the exact test, so that a differently rounded d2 can never skip
-    // a block; contact_push_a makes the exact decision.
-    const v16f rr = (ar + br) * 1.0001f;
-    const v16i hit = (dx * dx + dy * dy) < (rr * rr);
-    unsigned long long lanes[8];
-    __builtin_memcpy(lanes, &hit, sizeof lanes);
-    if ((lanes[0] | lanes[1] | lanes[2] | lanes[3] | lanes[4] | lanes[5] | lanes[6] | lanes[7]) != 0) {
+    std::uint32_t m = 0;
+    for (std::size_t l = 0; l < kBlock; ++l) {
+      const std::size_t j = blk * kBlock + l;
+      const float dx = ax - x[j];
+      const float dy = ay - y[j];
+      const float rr = arw + r[j] * kWiden;
+      m |= static_cast<std::uint32_t>(dx * dx + dy * dy < rr * rr) << l;
+    }
+    if (m != 0) {
+      mask = m;
       return blk;
     }
   }
   return blocks;
 }
+
+void plain_x4(const float* x, const float* y, const float* r, std::size_t blocks,
+              const float* ax, const float* ay, const float* ar, const BlockFn& fn) {
+  std::size_t from[4] = {0, 0, 0, 0};
+  // Each particle on its own, but block by block across the four so that fn sees the
+  // blocks in order.
+  for (std::size_t blk = 0; blk < blocks; ++blk) {
+    std::uint32_t masks[4] = {0, 0, 0, 0};
+    bool any = false;
+    for (int k = 0; k < 4; ++k) {
+      if (from[k] > blk) continue;
+      std::uint32_t m = 0;
+      from[k] = plain(x, y, r, blocks, blk, ax[k], ay[k], ar[k], m);
+      if (from[k] == blk) {
+        masks[k] = m;
+        any = true;
+      }
+    }
+    if (any) fn(blk, masks);
+  }
+}
+
+#if defined(__x86_64__)
+#define SPATIA_AVX512F __attribute__((target("avx512f")))
+SPATIA_AVX512F inline __mmask16 hits16(__m512 bx, __m512 by, __m512 brw, __m512 ax, __m512 ay,
+                                       __m512 arw) {
+  const __m512 dx = _mm512_sub_ps(ax, bx);
+  const __m512 dy = _mm512_sub_ps(ay, by);
+  const __m512 rr = _mm512_add_ps(arw, brw);
+  const __m512 d2 = _mm512_add_ps(_mm512_mul_ps(dx, dx), _mm512_mul_ps(dy, dy));
+  return _mm512_cmp_ps_mask(d2, _mm512_mul_ps(rr, rr), _CMP_LT_OQ);
+}
+
+SPATIA_AVX512F std::size_t avx512(const float* x, const float* y, const float* r,
+                                  std::size_t blocks, std::size_t from, float ax, float ay,
+                                  float ar, std::uint32_t& mask) {
+  const __m512 vx = _mm512_set1_ps(ax), vy = _mm512_set1_ps(ay);
+  const __m512 varw = _mm512_set1_ps(ar * kWiden);
+  const __m512 widen = _mm512_set1_ps(kWiden);
+  for (std::size_t blk = from; blk < blocks; ++blk) {
+    const std::size_t j = blk * kBlock;
+    const __m512 brw = _mm512_mul_ps(_mm512_loadu_ps(r + j), widen);
+    const __mmask16 m = hits16(_mm512_loadu_ps(x + j), _mm512_loadu_ps(y + j), brw, vx, vy, varw);
+    if (m != 0) {
+      mask = m;
+      return blk;
+    }
+  }
+  return blocks;
+}
+
+SPATIA_AVX512F void avx512_x4(const float* x, const float* y, const float* r,
+                              std::size_t blocks, const float* ax, const float* ay,
+                              const float* ar, const BlockFn& fn) {
+  // Held in registers across fn, which the compiler cannot see into.
+  const __m512 x0 = _mm512_set1_ps(ax[0]), y0 = _mm512_set1_ps(ay[0]);
+  const __m512 x1 = _mm512_set1_ps(ax[1]), y1 = _mm512_set1_ps(ay[1]);
+  const __m512 x2 = _mm512_set1_ps(ax[2]), y2 = _mm512_set1_ps(ay[2]);
+  const __m512 x3 = _mm512_set1_ps(ax[3]), y3 = _mm512_set1_ps(ay[3]);
+  const __m512 r0 = _mm512_set1_ps(ar[0] * kWiden), r1 = _mm512_set1_ps(ar[1] * kWiden);
+  const __m512 r2 = _mm512_set1_ps(ar[2] * kWiden), r3 = _mm512_set1_ps(ar[3] * kWiden);
+  const __m512 widen = _mm512_set1_ps(kWiden);
+  for (std::size_t blk = 0; blk < blocks; ++blk) {
+    const std::size_t j = blk * kBlock;
+    const __m512 bx = _mm512_loadu_ps(x + j);
+    const __m512 by = _mm512_loadu_ps(y + j);
+    const __m512 brw = _mm512_mul_ps(_mm512_loadu_ps(r + j), widen);
+    const __mmask16 m0 = hits16(bx, by, brw, x0, y0, r0);
+    const __mmask16 m1 = hits16(bx, by, brw, x1, y1, r1);
+    const __mmask16 m2 = hits16(bx, by, brw, x2, y2, r2);
+    const __mmask16 m3 = hits16(bx, by, brw, x3, y3, r3);
+    if (((m0 | m1) | (m2 | m3)) != 0) [[unlikely]] {
+      const std::uint32_t masks[4] = {m0, m1, m2, m3};
+      fn(blk, masks);
+    }
+  }
+}
+
+__attribute__((target("avx2"))) inline std::uint32_t hits8(const float* x, const float* y,
+                                                            const float* r, std::size_t j,
+                                                            float ax, float ay, float arw) {
+  const __m256 dx = _mm256_sub_ps(_mm256_set1_ps(ax), _mm256_loadu_ps(x + j));
+  const __m256 dy = _mm256_sub_ps(_mm256_set1_ps(ay), _mm256_loadu_ps(y + j));
+  const __m256 brw = _mm256_mul_ps(_mm256_loadu_ps(r + j), _mm256_set1_ps(kWiden));
+  const __m256 rr = _mm256_add_ps(_mm256_set1_ps(arw), brw);
+  const __m256 d2 = _mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy));
+  return static_cast<std::uint32_t>(
+      _mm256_movemask_ps(_mm256_cmp_ps(d2, _mm256_mul_ps(rr, rr), _CMP_LT_OQ)));
+}
+
+__attribute__((target("avx2"))) std::size_t avx2(const float* x, const float* y, const float* r,
+                                                 std::size_t blocks, std::size_t from, float ax,
+                                                 float ay, float ar, std::uint32_t& mask) {
+  const float arw = ar * kWiden;
+  for (std::size_t blk = from; blk < blocks; ++blk) {
+    const std::size_t j = blk * kBlock;
+    const std::uint32_t m =
+        hits8(x, y, r, j, ax, ay, arw) | (hits8(x, y, r, j + 8, ax, ay, arw) << 8);
+    if (m != 0) {
+      mask = m;
+      return blk;
+    }
+  }
+  return blocks;
+}
+
+#else
+std::size_t avx512(const float*, const float*, const float*, std::size_t, std::size_t, float,
+                   float, float, std::uint32_t&) {
+  __builtin_trap();  // never called: avx512_available() is false
+}
+void avx512_x4(const float*, const float*, const float*, std::size_t, const float*,
+               const float*, const float*, const BlockFn&) {
+  __builtin_trap();  // never called: avx512_available() is false
+}
+std::size_t avx2(const float*, const float*, const float*, std::size_t, std::size_t, float,
+                 float, float, std::uint32_t&) {
+  __builtin_trap();  // never called: avx2_available() is false
+}
+#endif
+
+bool avx512_available() {
+#if defined(__x86_64__)
+  return __builtin_cpu_supports("avx512f");
+#else
+  return false;
+#endif
+}
+
+bool avx2_available() {
+#if defined(__x86_64__)
+  return __builtin_cpu_supports("avx2");
+#else
+  return false;
+#endif
+}
+
+Fn best() {
+  if (avx512_available()) return avx512;
+  if (avx2_available()) return avx2;
+  return plain;
+}
+
+}  // namespace naive_scan
+
+namespace {
+
+constexpr std::size_t kBlock = naive_scan::kBlock;
 
 class NaiveSolver final : public Solver {
  public:
@@ -78,7 +225,11 @@ class NaiveSolver final : public Solver {
       std::copy(p.x.begin(), p.x.end(), sx_.begin());
       std::copy(p.y.begin(), p.y.end(), sy_.begin());
       pool.parallel_for(n, 64, [&](std::size_t b, std::size_t e, std::size_t) {
-        for (std::size_t i = b; i < e; ++i) {
+        std::size_t i = b;
+        if (!reference_ && naive_scan::avx512_available()) {
+          for (; i + 4 <= e; i += 4) resolve_four(p, i, blocks, response);
+        }
+        for (; i < e; ++i) {
           const float ax = sx_[i];
           const float ay = sy_[i];
           const float ar = sr_[i];
@@ -97,16 +248,10 @@ class NaiveSolver final : public Solver {
             continue;
           }
           std::size_t blk = 0;
-          while ((blk = first_hit_block(sx_.data(), sy_.data(), sr_.data(), blocks, blk, ax, ay,
-                                        ar)) < blocks) {
-            const std::size_t j_end = std::min(n, (blk + 1) * kBlock);
-            for (std::size_t j = blk * kBlock; j < j_end; ++j) {
-              if (j == i) continue;
-              float px, py;
-              contact_push_a(ax, ay, ar, sx_[j], sy_[j], sr_[j], response, i < j, px, py);
-              cx += px;
-              cy += py;
-            }
+          std::uint32_t mask = 0;
+          while ((blk = scan_(sx_.data(), sy_.data(), sr_.data(), blocks, blk, ax, ay, ar,
+                              mask)) < blocks) {
+            add_hits(i, ax, ay, ar, blk, mask, response, cx, cy);
             ++blk;
           }
           p.x[i] = ax + cx;
@@ -122,7 +267,55 @@ class NaiveSolver final : public Solver {
   }
 
  private:
+  // a's pushes from the candidates of block blk in `mask`, in index order (a is skipped).
+  void add_hits(std::size_t a, float ax, float ay, float ar, std::size_t blk, std::uint32_t mask,
+                float response, float& cx, float& cy) const {
+    for (; mask != 0; mask &= mask - 1) {
+      const std::size_t j = blk * kBlock + static_cast<std::size_t>(__builtin_ctz(mask));
+      if (j == a) continue;
+      float px, py;
+      contact_push_a(ax, ay, ar, sx_[j], sy_[j], sr_[j], response, a < j, px, py);
+      cx += px;
+      cy += py;
+    }
+  }
+
+  // Particles i..i+3 with one scan of the blocks: each gets the pushes it would get on its
+  // own, in the same order.
+  void resolve_four(ParticleArrays& p, std::size_t i, std::size_t blocks, float response) {
+    struct Group {
+      const NaiveSolver* self;
+      std::size_t i;
+      float response;
+      float ax[4], ay[4], ar[4];
+      float cx[4] = {0.0f, 0.0f, 0.0f, 0.0f};
+      float cy[4] = {0.0f, 0.0f, 0.0f, 0.0f};
+    } g{this, i, response, {}, {}, {}};
+    for (int k = 0; k < 4; ++k) {
+      g.ax[k] = sx_[i + k];
+      g.ay[k] = sy_[i + k];
+      g.ar[k] = sr_[i + k];
+    }
+    naive_scan::BlockFn fn;
+    fn.ctx = &g;
+    fn.call = [](void* ctx, std::size_t blk, const std::uint32_t* masks) {
+      auto& gg = *static_cast<Group*>(ctx);
+      for (int k = 0; k < 4; ++k) {
+        if (masks[k] != 0) {
+          gg.self->add_hits(gg.i + k, gg.ax[k], gg.ay[k], gg.ar[k], blk, masks[k], gg.response,
+                            gg.cx[k], gg.cy[k]);
+        }
+      }
+    };
+    naive_scan::avx512_x4(sx_.data(), sy_.data(), sr_.data(), blocks, g.ax, g.ay, g.ar, fn);
+    for (int k = 0; k < 4; ++k) {
+      p.x[i + k] = g.ax[k] + g.cx[k];
+      p.y[i + k] = g.ay[k] + g.cy[k];
+    }
+  }
+
   bool reference_ = false;
+  naive_scan::Fn scan_ = naive_scan::best();
   std::vector<float> sx_, sy_, sr_;
 };
 
