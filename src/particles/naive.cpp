@@ -7,8 +7,12 @@
 // The inner loop first tests a block of kBlock candidates for overlap with no branches (one
 // vector compare), and only the candidates that hit — a few per particle — go through the
 // scalar contact_push, in index order. The snapshot arrays are padded to a whole block
-// with far-away sentinels.
+// with far-away sentinels. Each pair is tested once (the half pass below: particle i scans
+// only the candidates after it), and each particle still sums its pushes in index order,
+// so the result is that of the plain loop over all pairs, bit for bit.
 #include <algorithm>
+#include <atomic>
+#include <cmath>
 #include <cstdint>
 #include <limits>
 #include <vector>
@@ -53,11 +57,12 @@ std::size_t plain(const float* x, const float* y, const float* r, std::size_t bl
 }
 
 void plain_x4(const float* x, const float* y, const float* r, std::size_t blocks,
-              const float* ax, const float* ay, const float* ar, const BlockFn& fn) {
-  std::size_t from[4] = {0, 0, 0, 0};
+              std::size_t first, const float* ax, const float* ay, const float* ar,
+              const BlockFn& fn) {
+  std::size_t from[4] = {first, first, first, first};
   // Each particle on its own, but block by block across the four so that fn sees the
   // blocks in order.
-  for (std::size_t blk = 0; blk < blocks; ++blk) {
+  for (std::size_t blk = first; blk < blocks; ++blk) {
     std::uint32_t masks[4] = {0, 0, 0, 0};
     bool any = false;
     for (int k = 0; k < 4; ++k) {
@@ -103,8 +108,8 @@ SPATIA_AVX512F std::size_t avx512(const float* x, const float* y, const float* r
 }
 
 SPATIA_AVX512F void avx512_x4(const float* x, const float* y, const float* r,
-                              std::size_t blocks, const float* ax, const float* ay,
-                              const float* ar, const BlockFn& fn) {
+                              std::size_t blocks, std::size_t first, const float* ax,
+                              const float* ay, const float* ar, const BlockFn& fn) {
   // Held in registers across fn, which the compiler cannot see into.
   const __m512 x0 = _mm512_set1_ps(ax[0]), y0 = _mm512_set1_ps(ay[0]);
   const __m512 x1 = _mm512_set1_ps(ax[1]), y1 = _mm512_set1_ps(ay[1]);
@@ -113,7 +118,7 @@ SPATIA_AVX512F void avx512_x4(const float* x, const float* y, const float* r,
   const __m512 r0 = _mm512_set1_ps(ar[0] * kWiden), r1 = _mm512_set1_ps(ar[1] * kWiden);
   const __m512 r2 = _mm512_set1_ps(ar[2] * kWiden), r3 = _mm512_set1_ps(ar[3] * kWiden);
   const __m512 widen = _mm512_set1_ps(kWiden);
-  for (std::size_t blk = 0; blk < blocks; ++blk) {
+  for (std::size_t blk = first; blk < blocks; ++blk) {
     const std::size_t j = blk * kBlock;
     const __m512 bx = _mm512_loadu_ps(x + j);
     const __m512 by = _mm512_loadu_ps(y + j);
@@ -162,8 +167,8 @@ std::size_t avx512(const float*, const float*, const float*, std::size_t, std::s
                    float, float, std::uint32_t&) {
   __builtin_trap();  // never called: avx512_available() is false
 }
-void avx512_x4(const float*, const float*, const float*, std::size_t, const float*,
-               const float*, const float*, const BlockFn&) {
+void avx512_x4(const float*, const float*, const float*, std::size_t, std::size_t,
+               const float*, const float*, const float*, const BlockFn&) {
   __builtin_trap();  // never called: avx512_available() is false
 }
 std::size_t avx2(const float*, const float*, const float*, std::size_t, std::size_t, float,
@@ -224,6 +229,7 @@ class NaiveSolver final : public Solver {
     for (int it = 0; it < def.iterations; ++it) {
       std::copy(p.x.begin(), p.x.end(), sx_.begin());
       std::copy(p.y.begin(), p.y.end(), sy_.begin());
+      if (!reference_ && half_pass(p, blocks, response, pool)) continue;
       pool.parallel_for(n, 64, [&](std::size_t b, std::size_t e, std::size_t) {
         std::size_t i = b;
         if (!reference_ && naive_scan::avx512_available()) {
@@ -263,7 +269,10 @@ class NaiveSolver final : public Solver {
   }
 
   std::size_t heap_bytes() const override {
-    return (sx_.capacity() + sy_.capacity() + sr_.capacity()) * sizeof(float);
+    std::size_t b = (sx_.capacity() + sy_.capacity() + sr_.capacity()) * sizeof(float) +
+                    upper_count_.capacity() * sizeof(std::uint32_t);
+    for (const auto& u : upper_) b += u.capacity() * sizeof(std::uint32_t);
+    return b;
   }
 
  private:
@@ -307,16 +316,155 @@ class NaiveSolver final : public Solver {
         }
       }
     };
-    naive_scan::avx512_x4(sx_.data(), sy_.data(), sr_.data(), blocks, g.ax, g.ay, g.ar, fn);
+    naive_scan::avx512_x4(sx_.data(), sy_.data(), sr_.data(), blocks, 0, g.ax, g.ay, g.ar, fn);
     for (int k = 0; k < 4; ++k) {
       p.x[i + k] = g.ax[k] + g.cx[k];
       p.y[i + k] = g.ay[k] + g.cy[k];
     }
   }
 
+  // ---- the half pass ---------------------------------------------------------------
+  // The overlap test is symmetric (the same float operations from either side), so each
+  // pair needs testing once: particle i scans only the candidates after it, and the pass
+  // keeps, per particle, the later candidates that it flagged (its "upper" partners). Each
+  // particle's sum must still run over all its partners in index order, as the full scan
+  // adds them: first its lower partners (i < p), then its upper ones. The lower sums are
+  // built in one serial sweep over i in ascending order, adding p's push from i into p's
+  // sum, so each arrives in index order; then each particle goes on with its upper
+  // partners. The same pushes, in the same order, as the full scan: the same bits.
+  // Returns false, having changed nothing, when the flagged pairs would need more than
+  // kMaxUpperPerParticle a particle on average (dense clumps): the full scan then runs.
+  static constexpr std::size_t kMaxUpperPerParticle = 4;
+
+  // The candidates after particle a in block blk's mask, in index order, onto `to`.
+  static void take_upper(std::size_t a, std::size_t blk, std::uint32_t mask,
+                         std::vector<std::uint32_t>& to) {
+    for (; mask != 0; mask &= mask - 1) {
+      const std::size_t j = blk * kBlock + static_cast<std::size_t>(__builtin_ctz(mask));
+      if (j > a) to.push_back(static_cast<std::uint32_t>(j));
+    }
+  }
+
+  // Draws `count` pairs from the pass's shared budget; false when it has run out.
+  static bool draw(std::atomic<std::size_t>& budget, std::size_t count) {
+    std::size_t left = budget.load(std::memory_order_relaxed);
+    do {
+      if (left < count) return false;
+    } while (!budget.compare_exchange_weak(left, left - count, std::memory_order_relaxed));
+    return true;
+  }
+
+  // Particles [b, e) of one chunk: their upper partners, i-major, into out, and their
+  // counts into upper_count_. False when the budget ran out.
+  bool find_upper(std::size_t b, std::size_t e, std::size_t blocks, std::vector<std::uint32_t>& out,
+                  std::atomic<std::size_t>& budget) {
+    out.clear();
+    std::size_t i = b;
+    if (naive_scan::avx512_available()) {
+      struct Group {
+        std::size_t i;
+        std::vector<std::uint32_t> own[4];
+      } g;
+      naive_scan::BlockFn fn;
+      fn.ctx = &g;
+      fn.call = [](void* ctx, std::size_t blk, const std::uint32_t* masks) {
+        auto& gg = *static_cast<Group*>(ctx);
+        for (std::size_t k = 0; k < 4; ++k) take_upper(gg.i + k, blk, masks[k], gg.own[k]);
+      };
+      for (; i + 4 <= e; i += 4) {
+        g.i = i;
+        for (auto& o : g.own) o.clear();
+        naive_scan::avx512_x4(sx_.data(), sy_.data(), sr_.data(), blocks, i / kBlock, &sx_[i],
+                              &sy_[i], &sr_[i], fn);
+        std::size_t found = 0;
+        for (std::size_t k = 0; k < 4; ++k) {
+          upper_count_[i + k] = static_cast<std::uint32_t>(g.own[k].size());
+          found += g.own[k].size();
+        }
+        if (!draw(budget, found)) return false;
+        for (const auto& o : g.own) out.insert(out.end(), o.begin(), o.end());
+      }
+    }
+    for (; i < e; ++i) {
+      const std::size_t before = out.size();
+      std::uint32_t mask = 0;
+      for (std::size_t blk = i / kBlock; (blk = scan_(sx_.data(), sy_.data(), sr_.data(), blocks,
+                                                      blk, sx_[i], sy_[i], sr_[i], mask)) < blocks;
+           ++blk) {
+        take_upper(i, blk, mask, out);
+      }
+      upper_count_[i] = static_cast<std::uint32_t>(out.size() - before);
+      if (!draw(budget, out.size() - before)) return false;
+    }
+    return true;
+  }
+
+  bool half_pass(ParticleArrays& p, std::size_t blocks, float response, ThreadPool& pool) {
+    const std::size_t n = p.size();
+    if (n >= (std::size_t{1} << 32)) return false;
+    // Chunks of equal work (particle i tests the n - i candidates after it), several a
+    // thread; their upper lists are kept apart and read back in chunk order.
+    const std::size_t chunks = std::max<std::size_t>(
+        1, std::min<std::size_t>(n / 256, 4 * static_cast<std::size_t>(pool.size())));
+    bounds_.assign(chunks + 1, n);
+    for (std::size_t c = 0; c < chunks; ++c) {
+      const double f = static_cast<double>(c) / static_cast<double>(chunks);
+      const auto at = static_cast<std::size_t>(static_cast<double>(n) * (1.0 - std::sqrt(1.0 - f)));
+      bounds_[c] = std::min(n, at & ~std::size_t{3});
+    }
+    if (upper_.size() < chunks) upper_.resize(chunks);
+    upper_count_.resize(n);
+    std::atomic<std::size_t> budget{kMaxUpperPerParticle * n + 4096};
+    std::atomic<bool> ok{true};
+    pool.run_chunks(chunks, [&](std::size_t c) {
+      if (ok.load(std::memory_order_relaxed) &&
+          !find_upper(bounds_[c], bounds_[c + 1], blocks, upper_[c], budget)) {
+        ok.store(false, std::memory_order_relaxed);
+      }
+    });
+    if (!ok.load()) return false;
+    // Lower partners first, in index order: p.x / p.y hold the running sums.
+    std::fill(p.x.begin(), p.x.end(), 0.0f);
+    std::fill(p.y.begin(), p.y.end(), 0.0f);
+    for (std::size_t c = 0; c < chunks; ++c) {
+      const std::uint32_t* u = upper_[c].data();
+      for (std::size_t i = bounds_[c]; i < bounds_[c + 1]; ++i) {
+        for (std::uint32_t k = 0; k < upper_count_[i]; ++k) {
+          const std::uint32_t j = *u++;
+          float px, py;
+          contact_push_a(sx_[j], sy_[j], sr_[j], sx_[i], sy_[i], sr_[i], response, false, px, py);
+          p.x[j] += px;
+          p.y[j] += py;
+        }
+      }
+    }
+    // Then the upper ones, and the new positions.
+    pool.run_chunks(chunks, [&](std::size_t c) {
+      const std::uint32_t* u = upper_[c].data();
+      for (std::size_t i = bounds_[c]; i < bounds_[c + 1]; ++i) {
+        const float ax = sx_[i], ay = sy_[i], ar = sr_[i];
+        float cx = p.x[i];
+        float cy = p.y[i];
+        for (std::uint32_t k = 0; k < upper_count_[i]; ++k) {
+          const std::uint32_t j = *u++;
+          float px, py;
+          contact_push_a(ax, ay, ar, sx_[j], sy_[j], sr_[j], response, true, px, py);
+          cx += px;
+          cy += py;
+        }
+        p.x[i] = ax + cx;
+        p.y[i] = ay + cy;
+      }
+    });
+    return true;
+  }
+
   bool reference_ = false;
   naive_scan::Fn scan_ = naive_scan::best();
   std::vector<float> sx_, sy_, sr_;
+  std::vector<std::size_t> bounds_;
+  std::vector<std::vector<std::uint32_t>> upper_;  // per chunk, i-major
+  std::vector<std::uint32_t> upper_count_;         // per particle
 };
 
 }  // namespace

@@ -34,13 +34,15 @@ struct BlockFn {
   void operator()(std::size_t blk, const std::uint32_t* masks) const { call(ctx, blk, masks); }
 };
 
-/// The test for four particles at once over all blocks (each block loaded once for the
-/// four), with the same masks as four calls of plain(); AVX-512 only.
+/// The test for four particles at once over blocks [first, blocks) (each block loaded once
+/// for the four), with the same masks as four calls of plain(); AVX-512 only.
 void avx512_x4(const float* x, const float* y, const float* r, std::size_t blocks,
-               const float* ax, const float* ay, const float* ar, const BlockFn& fn);
-/// The same from plain(), for tests.
+               std::size_t first, const float* ax, const float* ay, const float* ar,
+               const BlockFn& fn);
+/// The same from plain() (any CPU).
 void plain_x4(const float* x, const float* y, const float* r, std::size_t blocks,
-              const float* ax, const float* ay, const float* ar, const BlockFn& fn);
+              std::size_t first, const float* ax, const float* ay, const float* ar,
+              const BlockFn& fn);
 
 bool avx512_available();
 bool avx2_available();

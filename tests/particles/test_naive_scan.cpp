@@ -106,10 +106,18 @@ TEST(NaiveScan, four_at_once_reports_what_four_single_scans_report) {
     const Blocks b = random_blocks(333, seed);
     for (std::size_t i = 0; i + 4 <= 333; i += 5) {
       Seen fast, ref;
-      avx512_x4(b.x.data(), b.y.data(), b.r.data(), b.count, &b.x[i], &b.y[i], &b.r[i],
+      avx512_x4(b.x.data(), b.y.data(), b.r.data(), b.count, 0, &b.x[i], &b.y[i], &b.r[i],
                 BlockFn{&fast, collect});
-      plain_x4(b.x.data(), b.y.data(), b.r.data(), b.count, &b.x[i], &b.y[i], &b.r[i],
+      plain_x4(b.x.data(), b.y.data(), b.r.data(), b.count, 0, &b.x[i], &b.y[i], &b.r[i],
                BlockFn{&ref, collect});
+      Seen fast_late, ref_late;  // starting at the particles' own block
+      avx512_x4(b.x.data(), b.y.data(), b.r.data(), b.count, i / kBlock, &b.x[i], &b.y[i],
+                &b.r[i], BlockFn{&fast_late, collect});
+      plain_x4(b.x.data(), b.y.data(), b.r.data(), b.count, i / kBlock, &b.x[i], &b.y[i],
+               &b.r[i], BlockFn{&ref_late, collect});
+      EXPECT_EQ(fast_late, ref_late) << i;
+      ASSERT_FALSE(ref_late.empty());
+      EXPECT_GE(ref_late.front().first, i / kBlock);
       EXPECT_EQ(fast, ref) << i;
       ASSERT_FALSE(ref.empty());  // each particle hits at least itself
       // plain_x4 against four single scans: each particle's blocks and masks, in order.

@@ -307,6 +307,35 @@ TEST(World, naive_block_test_matches_the_plain_loop_bitwise) {
   }
 }
 
+// A clump far denser than the naive backend's pair budget (four flagged partners a particle):
+// its half pass gives up and the full scan runs, with the same bits as the plain loop, on
+// any number of threads; and a sparse scene next to it takes the half pass.
+TEST(World, naive_dense_clump_takes_the_full_scan_with_the_same_bits) {
+  auto run = [](bool reference, int threads, bool clump) {
+    WorldDef d = collide_only(Backend::naive, SolverMode::jacobi);
+    d.reference_kernels = reference;
+    World w = make(d);
+    Rng rng(5);
+    const std::size_t n = clump ? 600 : 900;
+    for (std::size_t i = 0; i < n; ++i) {
+      const float s = clump ? 0.02f : 1.8f;
+      const Vec2 c{static_cast<float>(s * rng.uniform(-0.5, 0.5)),
+                   static_cast<float>(s * rng.uniform(-0.5, 0.5))};
+      EXPECT_TRUE(w.add(i % 5 == 0 ? Vec2{0.0f, 0.0f} : c, 0.01f).ok());
+    }
+    ThreadPool pool(threads);
+    for (int s = 0; s < 6; ++s) EXPECT_TRUE(w.substep(pool).ok());
+    for (std::size_t i = 0; i < n; ++i) {
+      EXPECT_TRUE(std::isfinite(w.particles().x[i]) && std::isfinite(w.particles().y[i]));
+    }
+    return state_hash(w);
+  };
+  for (bool clump : {true, false}) {
+    const std::uint64_t ref = run(true, 1, clump);
+    for (int t : {1, 2, 3}) EXPECT_EQ(run(false, t, clump), ref) << clump << " " << t;
+  }
+}
+
 TEST(World, same_run_twice_gives_the_same_state) {
   EXPECT_EQ(run_hash(Backend::grid, SolverMode::gauss_seidel, 1, 1500, 20),
             run_hash(Backend::grid, SolverMode::gauss_seidel, 1, 1500, 20));
