@@ -105,7 +105,6 @@ struct WarmStart {
   std::string key;  // empty: nothing kept
   particles::WorldDef def;
   particles::ParticleArrays p;
-  Backend warmed_on = Backend::grid;
   int fill_frames = 0;
 };
 
@@ -147,7 +146,8 @@ Result<particles::World> warm_world(const BenchArgs& a, const RunSpec& spec,
                                     particles::WorldDef def, ThreadPool& warm_pool,
                                     WarmStart& cache, RunResult& r) {
   const Backend warm = warm_backend(a, spec);
-  const std::string key = warm_key(spec, warm);
+  const std::string key = warm_key(spec, warm);  // names warm: the cache's is warm too
+  r.warmed_on = warm;
   if (cache.key != key) {
     scenes::ParticleSceneDef sd;
     sd.scene = spec.scene;
@@ -173,14 +173,11 @@ Result<particles::World> warm_world(const BenchArgs& a, const RunSpec& spec,
     cache.key.clear();
     cache.def = st->world.def();
     cache.p = st->world.particles();
-    cache.warmed_on = warm;
     cache.fill_frames = fill;
     cache.key = key;
-    r.warmed_on = warm;
     r.fill_frames = fill;
     return std::move(st->world);  // the first run takes the warmed world itself
   }
-  r.warmed_on = cache.warmed_on;
   r.fill_frames = cache.fill_frames;
   return restore(cache, spec.block);
 }
