@@ -276,17 +276,23 @@ class NaiveSolver final : public Solver {
   }
 
  private:
+  // fn(j) for the candidates j of block blk flagged in `mask`, in index order.
+  template <class F>
+  static void each_flagged(std::size_t blk, std::uint32_t mask, F&& fn) {
+    for (; mask != 0; mask &= mask - 1)
+      fn(blk * kBlock + static_cast<std::size_t>(__builtin_ctz(mask)));
+  }
+
   // a's pushes from the candidates of block blk in `mask`, in index order (a is skipped).
   void add_hits(std::size_t a, float ax, float ay, float ar, std::size_t blk, std::uint32_t mask,
                 float response, float& cx, float& cy) const {
-    for (; mask != 0; mask &= mask - 1) {
-      const std::size_t j = blk * kBlock + static_cast<std::size_t>(__builtin_ctz(mask));
-      if (j == a) continue;
+    each_flagged(blk, mask, [&](std::size_t j) {
+      if (j == a) return;
       float px, py;
       contact_push_a(ax, ay, ar, sx_[j], sy_[j], sr_[j], response, a < j, px, py);
       cx += px;
       cy += py;
-    }
+    });
   }
 
   // Particles i..i+3 with one scan of the blocks: each gets the pushes it would get on its
@@ -339,10 +345,9 @@ class NaiveSolver final : public Solver {
   // The candidates after particle a in block blk's mask, in index order, onto `to`.
   static void take_upper(std::size_t a, std::size_t blk, std::uint32_t mask,
                          std::vector<std::uint32_t>& to) {
-    for (; mask != 0; mask &= mask - 1) {
-      const std::size_t j = blk * kBlock + static_cast<std::size_t>(__builtin_ctz(mask));
+    each_flagged(blk, mask, [&](std::size_t j) {
       if (j > a) to.push_back(static_cast<std::uint32_t>(j));
-    }
+    });
   }
 
   // Draws `count` pairs from the pass's shared budget; false when it has run out.
