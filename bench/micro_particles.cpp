@@ -16,13 +16,22 @@ void BM_GridSubstepLattice(benchmark::State& state) {
   sd.n = static_cast<std::size_t>(state.range(0));
   particles::WorldDef d = particles::default_world_def();
   d.solver = state.range(2) ? particles::SolverMode::jacobi : particles::SolverMode::gauss_seidel;
+  d.reference_kernels = state.range(3) != 0;  // the scalar passes instead of the vector ones
   auto st = scenes::make_particle_scene(sd, d);
   ThreadPool pool(static_cast<int>(state.range(1)));
   for (int f = 0; f < 60; ++f) (void)st->world.step(pool);
   for (auto _ : state) (void)st->world.substep(pool);
   state.SetItemsProcessed(state.iterations() * state.range(0));
 }
-BENCHMARK(BM_GridSubstepLattice)->Args({100000, 1, 0})->Args({100000, 2, 0})->Args({100000, 1, 1})
+// Args: particles, threads, Jacobi, reference kernels. For A/B runs on a noisy machine:
+// --benchmark_repetitions=10 --benchmark_enable_random_interleaving=true.
+BENCHMARK(BM_GridSubstepLattice)
+    ->ArgNames({"n", "threads", "jacobi", "reference"})
+    ->Args({100000, 1, 0, 0})
+    ->Args({100000, 1, 0, 1})
+    ->Args({100000, 2, 0, 0})
+    ->Args({100000, 2, 0, 1})
+    ->Args({100000, 1, 1, 0})
     ->Unit(benchmark::kMillisecond);
 
 void BM_PairsGrid(benchmark::State& state) {

@@ -43,6 +43,7 @@
 
 #include "contact.hpp"
 #include "grid_cells.hpp"
+#include "grid_gs.hpp"
 #include "grid_jacobi.hpp"
 #include "solver.hpp"
 #include "spatia/core/timer.hpp"
@@ -82,7 +83,7 @@ class GridSolver final : public Solver {
     const SubstepParams sp = make_substep_params(def);  // the container, for Gauss-Seidel
     for (int it = 0; it < def.iterations; ++it) {
       if (def.solver == SolverMode::gauss_seidel) {
-        gauss_seidel_pass(grid, response, sp, pool);
+        gauss_seidel_pass(grid, response, sp, def.reference_kernels, pool);
         // The walls between passes too (World applies them after the last), so that the
         // next pass starts from particles inside and pushes against the walls.
         if (it + 1 < def.iterations) {
@@ -171,69 +172,24 @@ class GridSolver final : public Solver {
     start_[0] = 0;
   }
 
-  // ---- Gauss-Seidel ------------------------------------------------------------------
-  // a against b: b is updated at once; a's pushes are summed into (sum_x, sum_y) and
-  // applied when a's neighbourhood is done, so the candidates of one particle are
-  // independent (no sqrt->div->add chain through a) and the loop runs at throughput rather
-  // than latency. A pair apart contributes exactly zero (the factor is 0, not skipped).
-  inline void resolve_pair(float ax, float ay, float ar, float ar2, float& sum_x, float& sum_y,
-                           std::uint32_t a, std::uint32_t b, float response) {
-    const float dx = ax - sx_[b];
-    const float dy = ay - sy_[b];
-    const float br = sr_[b];
-    const float br2 = br * br;
-    const float d2 = dx * dx + dy * dy;
-    float fx, fy;
-    if (d2 > 0.0f) [[likely]] {
-      const float s = contact_scale(d2, ar + br, ar2 + br2, response);
-      fx = dx * s;
-      fy = dy * s;
-    } else {
-      fx = coincident_scale(ar + br, ar2 + br2, response, order_[a] < order_[b]);
-      fy = 0.0f;
-    }
-    sum_x += fx * br2;
-    sum_y += fy * br2;
-    sx_[b] -= fx * ar2;
-    sy_[b] -= fy * ar2;
-  }
-
-  // The reference pass: every candidate of the half neighbourhood, at its current position.
-  void gauss_seidel_strip(const GridSpec& g, int s, float response, const SubstepParams& sp) {
-    HalfCellCursor cells(g, start_.data(), s);
-    HalfCell c;
-    while (cells.next(c)) {
-      for (std::uint32_t a = c.a_begin; a < c.a_end; ++a) {
-        const float ax = sx_[a];
-        const float ay = sy_[a];
-        const float ar = sr_[a];
-        const float ar2 = ar * ar;
-        float sum_x = 0.0f;
-        float sum_y = 0.0f;
-        for (std::uint32_t b = a + 1; b < c.same_end; ++b)
-          resolve_pair(ax, ay, ar, ar2, sum_x, sum_y, a, b, response);
-        for (const auto& r : c.other)
-          for (std::uint32_t b = r[0]; b < r[1]; ++b)
-            resolve_pair(ax, ay, ar, ar2, sum_x, sum_y, a, b, response);
-        float nx = ax + sum_x;
-        float ny = ay + sum_y;
-        contain_one(sp, nx, ny, ar);
-        sx_[a] = nx;
-        sy_[a] = ny;
-      }
-    }
-  }
-
+  // ---- Gauss-Seidel (grid_gs.hpp) ---------------------------------------------------
   static constexpr int kColours = 4;
   void gauss_seidel_pass(const GridSpec& g, float response, const SubstepParams& sp,
-                         ThreadPool& pool) {
+                         bool reference, ThreadPool& pool) {
+    const GsView v{sx_.data(), sy_.data(), sr_.data(), order_.data(), start_.data(), response, sp};
+    const bool simd = !reference && gs_simd_available();
     // Four colours rather than two: strips s and s+2 would both write into strip s+1,
     // whose leftmost and rightmost columns share cache lines (false sharing).
     for (int colour = 0; colour < kColours; ++colour) {
       const std::size_t count =
           static_cast<std::size_t>((g.strips - colour + kColours - 1) / kColours);
       pool.run_chunks(count, [&](std::size_t c) {
-        gauss_seidel_strip(g, static_cast<int>(kColours * c) + colour, response, sp);
+        const int s = static_cast<int>(kColours * c) + colour;
+        if (simd) {
+          gs_strip_avx512(g, s, v);
+        } else {
+          gs_strip_reference(g, s, v);
+        }
       });
     }
   }

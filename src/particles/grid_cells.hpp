@@ -45,6 +45,30 @@ struct HalfCell {
   std::uint32_t other[4][2] = {};
 };
 
+/// Fills c with the neighbourhood of the cell in column lx of strip e, row cy, of a grid of
+/// `rows` rows whose cell starts are `st`.
+inline void fill_half_cell(const StripEdges& e, const std::uint32_t* st, int rows, int lx, int cy,
+                           HalfCell& c) {
+  const std::uint32_t id = e.cell(lx, cy);
+  c.a_begin = st[id];
+  c.a_end = st[id + 1];
+  const bool right_inside = lx + 1 < e.ws;
+  c.same_end = right_inside ? st[id + 2] : c.a_end;
+  for (auto& r : c.other) r[0] = r[1] = 0;
+  auto range = [&](std::uint32_t cell, std::uint32_t* r) {
+    r[0] = st[cell];
+    r[1] = st[cell + 1];
+  };
+  if (!right_inside && e.has_right) range(e.right_cell(cy), c.other[0]);  // same row
+  if (cy + 1 >= rows) return;
+  if (lx == 0 && e.has_left) range(e.left_cell(cy + 1), c.other[1]);  // upper left
+  const int lo = lx > 0 ? lx - 1 : 0;  // the row above, inside the strip
+  const int hi = lx + 1 < e.ws ? lx + 1 : e.ws - 1;
+  c.other[2][0] = st[e.cell(lo, cy + 1)];
+  c.other[2][1] = st[e.cell(hi, cy + 1) + 1];
+  if (lx + 1 == e.ws && e.has_right) range(e.right_cell(cy + 1), c.other[3]);  // upper right
+}
+
 /// The non-empty cells of strip `s`, bottom row first, left to right: the order in which
 /// the strip's pass visits them (a pile's weight travels up it).
 class HalfCellCursor {
@@ -58,7 +82,7 @@ class HalfCellCursor {
       for (; lx_ < e_.ws; ++lx_) {
         const std::uint32_t id = e_.cell(lx_, cy_);
         if (st_[id] == st_[id + 1]) continue;
-        fill(c, id);
+        fill_half_cell(e_, st_, rows_, lx_, cy_, c);
         ++lx_;
         return true;
       }
@@ -67,28 +91,6 @@ class HalfCellCursor {
   }
 
  private:
-  void fill(HalfCell& c, std::uint32_t id) const {
-    const int lx = lx_;
-    const int cy = cy_;
-    c.a_begin = st_[id];
-    c.a_end = st_[id + 1];
-    const bool right_inside = lx + 1 < e_.ws;
-    c.same_end = right_inside ? st_[id + 2] : c.a_end;
-    for (auto& r : c.other) r[0] = r[1] = 0;
-    auto range = [&](std::uint32_t cell, std::uint32_t* r) {
-      r[0] = st_[cell];
-      r[1] = st_[cell + 1];
-    };
-    if (!right_inside && e_.has_right) range(e_.right_cell(cy), c.other[0]);  // same row
-    if (cy + 1 >= rows_) return;
-    if (lx == 0 && e_.has_left) range(e_.left_cell(cy + 1), c.other[1]);  // upper left
-    const int lo = lx > 0 ? lx - 1 : 0;  // the row above, inside the strip
-    const int hi = lx + 1 < e_.ws ? lx + 1 : e_.ws - 1;
-    c.other[2][0] = st_[e_.cell(lo, cy + 1)];
-    c.other[2][1] = st_[e_.cell(hi, cy + 1) + 1];
-    if (lx + 1 == e_.ws && e_.has_right) range(e_.right_cell(cy + 1), c.other[3]);  // upper right
-  }
-
   int rows_;
   const std::uint32_t* st_;
   StripEdges e_;

@@ -1,0 +1,128 @@
+// The grid backend's Gauss-Seidel pass: the AVX-512 version (rows held in registers)
+// against the scalar reference on random sorted grids, bit for bit. The cases cover strips
+// of every width the grid makes (1 to 15 cells: the last strip of an odd grid is one
+// column, strips wider than 13 take the scalar pass), rows too full for the registers
+// (dense clumps), exact duplicates (coincident centres), variable radii, particles on cell
+// borders and outside the grid's bounds, and both containers.
+#include <gtest/gtest.h>
+
+#include <cstdint>
+#include <cstring>
+#include <random>
+#include <vector>
+
+#include "particles/grid_gs.hpp"
+
+namespace spatia::particles {
+namespace {
+
+// Particles sorted into the grid as the backend sorts them (stable counting sort by cell).
+struct Sorted {
+  std::vector<float> x, y, r;
+  std::vector<std::uint32_t> order, start;
+};
+
+Sorted sort_into(const GridSpec& g, const std::vector<float>& x, const std::vector<float>& y,
+                 const std::vector<float>& r) {
+  const std::size_t n = x.size();
+  std::vector<std::uint32_t> key(n);
+  Sorted s;
+  s.start.assign(static_cast<std::size_t>(g.cells()) + 1, 0);
+  for (std::size_t i = 0; i < n; ++i) {
+    key[i] = g.cell_id(g.col_of(x[i]), g.row_of(y[i]));
+    ++s.start[key[i] + 1];
+  }
+  for (std::uint32_t c = 0; c < g.cells(); ++c) s.start[c + 1] += s.start[c];
+  std::vector<std::uint32_t> cursor(s.start.begin(), s.start.end() - 1);
+  s.order.resize(n);
+  for (std::size_t i = 0; i < n; ++i) s.order[cursor[key[i]]++] = static_cast<std::uint32_t>(i);
+  for (std::uint32_t i : s.order) {
+    s.x.push_back(x[i]);
+    s.y.push_back(y[i]);
+    s.r.push_back(r[i]);
+  }
+  return s;
+}
+
+struct Case {
+  int cols, rows;
+  std::size_t n;
+  bool clumps, circle;
+};
+
+// `passes` passes over every strip of s, with the vector pass or the reference; returns the
+// rows the vector pass held in registers.
+std::size_t run(const GridSpec& g, Sorted& s, bool simd, bool circle, int passes) {
+  WorldDef d = default_world_def();
+  if (circle) d.container = Container::circle;
+  const GsView v{s.x.data(), s.y.data(), s.r.data(), s.order.data(), s.start.data(), 1.0f,
+                 make_substep_params(d)};
+  std::size_t in_registers = 0;
+  for (int p = 0; p < passes; ++p)
+    for (int strip = 0; strip < g.strips; ++strip) {
+      if (simd) {
+        in_registers += gs_strip_avx512(g, strip, v);
+      } else {
+        gs_strip_reference(g, strip, v);
+      }
+    }
+  return in_registers;
+}
+
+TEST(GridGaussSeidel, vector_pass_matches_the_reference_bitwise) {
+  if (!gs_simd_available()) GTEST_SKIP() << "this CPU has no AVX-512 (F, VL)";
+  const Case cases[] = {
+      {7, 5, 60, false, false},      {16, 16, 400, false, false}, {40, 30, 2000, true, false},
+      {300, 300, 6000, true, false}, {300, 40, 6000, true, true}, {130, 60, 3000, false, true},
+      {257, 9, 2000, true, false},   {520, 50, 5000, true, false}, {900, 20, 4000, true, false},
+      {3, 1, 30, true, false},       {1, 200, 300, true, true},
+  };
+  std::mt19937 rng(17);
+  std::size_t total_in_registers = 0;
+  std::size_t total_rows = 0;
+  for (const Case& c : cases) {
+    const Box2 bounds{{-1.0f, -1.0f}, {1.0f, 1.0f}};
+    const GridSpec g = GridSpec::make(bounds, c.cols, c.rows);
+    const float cw = 2.0f / static_cast<float>(c.cols), ch = 2.0f / static_cast<float>(c.rows);
+    const float rmax = 0.5f * std::min(cw, ch);  // cells at least one diameter
+    std::uniform_real_distribution<float> u(-1.0f, 1.0f), rad(0.3f * rmax, rmax);
+    std::vector<float> x, y, r;
+    while (x.size() < c.n) {
+      const std::size_t k = x.size();
+      float px = u(rng), py = u(rng);
+      if (c.clumps && k % 3 == 0) {  // a third in a clump of about 3x3 cells: full rows
+        px = 0.3f + 1.5f * cw * u(rng);
+        py = -0.2f + 1.5f * ch * u(rng);
+      }
+      if (k % 17 == 0) px = -1.0f + cw * static_cast<float>(rng() % static_cast<unsigned>(c.cols));
+      if (k % 29 == 0) py = 1.0f + 0.01f * u(rng) + 0.02f;  // above the grid: the top row
+      x.push_back(px);
+      y.push_back(py);
+      r.push_back(rad(rng));
+      if (k % 41 == 0) {  // an exact duplicate
+        x.push_back(px);
+        y.push_back(py);
+        r.push_back(r.back());
+      }
+    }
+    Sorted ref = sort_into(g, x, y, r);
+    Sorted fast = ref;
+    const std::vector<float> x0 = ref.x;
+    run(g, ref, false, c.circle, 3);
+    const std::size_t in_registers = run(g, fast, true, c.circle, 3);
+    total_in_registers += in_registers;
+    total_rows += static_cast<std::size_t>(3 * g.strips * g.rows);
+    const std::size_t bytes = ref.x.size() * sizeof(float);
+    EXPECT_EQ(std::memcmp(ref.x.data(), fast.x.data(), bytes), 0) << c.cols << "x" << c.rows;
+    EXPECT_EQ(std::memcmp(ref.y.data(), fast.y.data(), bytes), 0) << c.cols << "x" << c.rows;
+    std::size_t moved = 0;  // the passes did something
+    for (std::size_t i = 0; i < x0.size(); ++i) moved += ref.x[i] != x0[i];
+    EXPECT_GT(moved, x0.size() / 20) << c.cols << "x" << c.rows;
+  }
+  // Both ways through the pass ran: rows in registers, and rows that did not fit.
+  EXPECT_GT(total_in_registers, total_rows / 4);
+  EXPECT_LT(total_in_registers, total_rows);
+}
+
+}  // namespace
+}  // namespace spatia::particles
