@@ -6,6 +6,10 @@ else()
   message(STATUS "Google Benchmark not found: micro benchmarks skipped")
 endif()
 
+# Alternating A/B of the grid's vector kernels against their references (no dependencies).
+add_executable(bench_ab_substep ab_substep.cpp)
+target_link_libraries(bench_ab_substep PRIVATE spatia_particles spatia_scenes spatia_warnings)
+
 if(SPATIA_BUILD_ISO)
   add_executable(bench_iso iso_bench.cpp)
   target_link_libraries(bench_iso PRIVATE spatia_iso ${SPATIA_NIFTI2_LIB} ${SPATIA_ZNZ_LIB} ZLIB::ZLIB spatia_warnings)

@@ -57,6 +57,7 @@ bool gs_simd_available() {
 namespace {
 
 constexpr int kLanes = 16;
+constexpr int kRun = 8;        // candidates a ymm register takes
 constexpr int kMaxWidth = 13;  // strips wider than this take the scalar pass
 
 __mmask16 lanes_below(int n) { return static_cast<__mmask16>((1u << n) - 1u); }
@@ -206,33 +207,51 @@ void coincident_lanes(const GsView& v, std::uint32_t a, float ar, float ar2, uns
   }
 }
 
-// Sixteen candidates' pushes on a (gs_pair's arithmetic, lane by lane): (x, y) is the
-// factor times the offset, zero for a pair apart and for the lanes past the n candidates;
-// hit the lanes in contact, coincident the lanes at d2 = 0 (or NaN), whose pushes the
-// caller sets.
-struct Pushes {
-  __m512 x, y, br2;
-  __mmask16 hit, coincident;
+// The candidates of one particle, packed: both runs one after the other.
+struct Cand {
+  __m512 x, y, r;
 };
 
-SPATIA_AVX512 inline Pushes contacts(__m512 ax, __m512 ay, float ar, float ar2, __m512 response,
-                                     __m512 cx, __m512 cy, __m512 cr, int n) {
-  const __mmask16 mc = lanes_below(n);
+SPATIA_AVX512 inline Cand upper_half(const Cand& c) {
+  return {_mm512_shuffle_f32x4(c.x, c.x, 0xEE), _mm512_shuffle_f32x4(c.y, c.y, 0xEE),
+          _mm512_shuffle_f32x4(c.r, c.r, 0xEE)};
+}
+
+SPATIA_AVX512 inline __m512 join(__m256 lo, __m256 hi) {
+  return _mm512_castpd_ps(
+      _mm512_insertf64x4(_mm512_castps_pd(_mm512_castps256_ps512(lo)), _mm256_castps_pd(hi), 1));
+}
+
+// Eight candidates' pushes on a (gs_pair's arithmetic, lane by lane): (x, y) is the factor
+// times the offset, zero for a pair apart; hit the lanes in contact, coincident the lanes
+// at d2 = 0 (or NaN), whose pushes the caller sets.
+struct Pushes {
+  __m256 x, y, br2;
+  __mmask8 hit, coincident;
+};
+
+SPATIA_AVX512 inline Pushes contacts(__m256 ax, __m256 ay, float ar, float ar2, __m256 response,
+                                     const Cand& c, int n) {
+  const __mmask8 mc = static_cast<__mmask8>((1u << n) - 1u);
+  const __m256 cx = _mm512_castps512_ps256(c.x);
+  const __m256 cy = _mm512_castps512_ps256(c.y);
+  const __m256 cr = _mm512_castps512_ps256(c.r);
   Pushes o;
-  const __m512 dx = _mm512_sub_ps(ax, cx);
-  const __m512 dy = _mm512_sub_ps(ay, cy);
-  o.br2 = _mm512_mul_ps(cr, cr);
-  const __m512 d2 = _mm512_add_ps(_mm512_mul_ps(dx, dx), _mm512_mul_ps(dy, dy));
-  const __m512 rr = _mm512_add_ps(_mm512_set1_ps(ar), cr);
-  const __m512 mass = _mm512_add_ps(_mm512_set1_ps(ar2), o.br2);
-  o.coincident = _mm512_mask_cmp_ps_mask(mc, d2, _mm512_setzero_ps(), _CMP_NGT_UQ);
-  o.hit = _mm512_mask_cmp_ps_mask(static_cast<__mmask16>(mc & ~o.coincident), d2,
-                                  _mm512_mul_ps(rr, rr), _CMP_LT_OQ);
-  const __m512 dist = _mm512_maskz_sqrt_ps(o.hit, d2);
-  const __m512 sc = _mm512_maskz_div_ps(o.hit, _mm512_mul_ps(response, _mm512_sub_ps(rr, dist)),
-                                        _mm512_mul_ps(dist, mass));
-  o.x = _mm512_maskz_mul_ps(mc, dx, sc);
-  o.y = _mm512_maskz_mul_ps(mc, dy, sc);
+  const __m256 dx = _mm256_sub_ps(ax, cx);
+  const __m256 dy = _mm256_sub_ps(ay, cy);
+  o.br2 = _mm256_mul_ps(cr, cr);
+  const __m256 d2 = _mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy));
+  const __m256 rr = _mm256_add_ps(_mm256_set1_ps(ar), cr);
+  const __m256 mass = _mm256_add_ps(_mm256_set1_ps(ar2), o.br2);
+  o.coincident = _mm256_mask_cmp_ps_mask(mc, d2, _mm256_setzero_ps(), _CMP_NGT_UQ);
+  o.hit = _mm256_mask_cmp_ps_mask(static_cast<__mmask8>(mc & ~o.coincident), d2,
+                                  _mm256_mul_ps(rr, rr), _CMP_LT_OQ);
+  const __m256 dist = _mm256_maskz_sqrt_ps(o.hit, d2);
+  const __m256 sc = _mm256_maskz_div_ps(o.hit, _mm256_mul_ps(response, _mm256_sub_ps(rr, dist)),
+                                        _mm256_mul_ps(dist, mass));
+  // Candidates only: lanes past n hold other lanes' values, which must add nothing.
+  o.x = _mm256_maskz_mul_ps(mc, dx, sc);
+  o.y = _mm256_maskz_mul_ps(mc, dy, sc);
   return o;
 }
 
@@ -257,7 +276,7 @@ SPATIA_AVX512 std::size_t strip(const GridSpec& g, int s, const GsView& v) {
   const std::uint32_t* st = v.start;
   const SubstepParams sp = v.sp;
   const __m512i iota = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
-  const __m512 response = _mm512_set1_ps(v.response);
+  const __m256 response8 = _mm256_set1_ps(v.response);
   Row rows[2];
   Row* cur = &rows[0];
   Row* up = &rows[1];
@@ -302,12 +321,18 @@ SPATIA_AVX512 std::size_t strip(const GridSpec& g, int s, const GsView& v) {
       const __m512 ay = _mm512_permutexvar_ps(self, r0.y);
       const float ar = v.r[a];
       const float ar2 = ar * ar;
-      const Pushes q = contacts(ax, ay, ar, ar2, response, _mm512_permutex2var_ps(r0.x, idx, r1.x),
-                                _mm512_permutex2var_ps(r0.y, idx, r1.y),
-                                _mm512_permutex2var_ps(r0.r, idx, r1.r), n);
-      const __mmask16 mz = q.coincident;
-      __m512 px = q.x;
-      __m512 py = q.y;
+      const Cand c{_mm512_permutex2var_ps(r0.x, idx, r1.x),
+                   _mm512_permutex2var_ps(r0.y, idx, r1.y),
+                   _mm512_permutex2var_ps(r0.r, idx, r1.r)};
+      const __m256 ax8 = _mm512_castps512_ps256(ax);
+      const __m256 ay8 = _mm512_castps512_ps256(ay);
+      const Pushes lo = contacts(ax8, ay8, ar, ar2, response8, c, n < kRun ? n : kRun);
+      Pushes hi{_mm256_setzero_ps(), _mm256_setzero_ps(), _mm256_setzero_ps(), 0, 0};
+      if (n > kRun) [[unlikely]]
+        hi = contacts(ax8, ay8, ar, ar2, response8, upper_half(c), n - kRun);
+      const auto mz = static_cast<__mmask16>(lo.coincident | (hi.coincident << kRun));
+      __m512 px = join(lo.x, hi.x);
+      __m512 py = join(lo.y, hi.y);
       if (mz != 0) [[unlikely]] {
         alignas(64) float tx[kLanes];
         alignas(64) float ty[kLanes];
@@ -330,8 +355,8 @@ SPATIA_AVX512 std::size_t strip(const GridSpec& g, int s, const GsView& v) {
       r1.x = _mm512_mask_sub_ps(r1.x, u1, r1.x, _mm512_permutexvar_ps(back1, qx));
       r1.y = _mm512_mask_sub_ps(r1.y, u1, r1.y, _mm512_permutexvar_ps(back1, qy));
       // a's sum over its contacts in candidate order: packed to the front, the rest zero.
-      const auto touched = static_cast<__mmask16>(q.hit | mz);
-      const __m512 br2 = q.br2;
+      const auto touched = static_cast<__mmask16>(lo.hit | (hi.hit << kRun) | mz);
+      const __m512 br2 = join(lo.br2, hi.br2);
       const int count = __builtin_popcount(touched);
       float nx = _mm512_cvtss_f32(ax) +
                  ordered_sum(_mm512_maskz_compress_ps(touched, _mm512_mul_ps(px, br2)), count);

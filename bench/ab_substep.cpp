@@ -1,0 +1,84 @@
+// ab_substep — times the grid backend's vector kernels against their scalar references on
+// one state, substep by substep in alternation, for machines whose speed drifts from minute
+// to minute (where timing one build and then the other measures the drift). Both worlds
+// start from the same settled scene and stay bitwise equal (checked at the end), so every
+// pair of substeps does the same work.
+//
+//   ab_substep [n=100000] [settle_frames=60] [pairs=200] [threads=1] [scene=lattice]
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "spatia/particles/world.hpp"
+#include "spatia_scenes/particles.hpp"
+
+namespace {
+
+using namespace spatia;
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  auto arg = [&](int i, long fallback) { return argc > i ? std::atol(argv[i]) : fallback; };
+  const long n = arg(1, 100000), settle = arg(2, 60), pairs = arg(3, 200), threads = arg(4, 1);
+  const std::string scene_name = argc > 5 ? argv[5] : "lattice";
+  if (n <= 0 || settle < 0 || pairs <= 0 || threads <= 0) {
+    std::fprintf(stderr, "usage: ab_substep [n>0] [settle_frames>=0] [pairs>0] [threads>0] [scene]\n");
+    return 2;
+  }
+  scenes::ParticleSceneDef sd;
+  auto scene = scenes::parse_particle_scene(scene_name);
+  if (!scene.ok()) {
+    std::fprintf(stderr, "ab_substep: %s\n", scene.error().message.c_str());
+    return 2;
+  }
+  sd.scene = scene.value();
+  sd.n = static_cast<std::size_t>(n);
+  ThreadPool pool(static_cast<int>(threads));
+  auto make = [&](bool reference) {
+    particles::WorldDef d = particles::default_world_def();
+    d.reference_kernels = reference;
+    auto st = scenes::make_particle_scene(sd, d);
+    if (!st.ok()) {
+      std::fprintf(stderr, "ab_substep: %s\n", st.error().message.c_str());
+      std::exit(2);
+    }
+    for (long f = 0; f < settle; ++f) (void)st->world.step(pool);
+    return std::move(st).value();
+  };
+  auto fast = make(false);
+  auto ref = make(true);
+  std::vector<double> t_fast, t_ref;
+  using clock = std::chrono::steady_clock;
+  for (long k = 0; k < pairs; ++k) {
+    for (int which = 0; which < 2; ++which) {
+      const bool first_fast = (k % 2 == 0) == (which == 0);  // alternate who goes first
+      auto& w = first_fast ? fast.world : ref.world;
+      const auto t0 = clock::now();
+      (void)w.substep(pool);
+      const double ms = std::chrono::duration<double, std::milli>(clock::now() - t0).count();
+      (first_fast ? t_fast : t_ref).push_back(ms);
+    }
+  }
+  const auto& a = fast.world.particles();
+  const auto& b = ref.world.particles();
+  const bool same = std::memcmp(a.x.data(), b.x.data(), a.x.size() * sizeof(float)) == 0 &&
+                    std::memcmp(a.y.data(), b.y.data(), a.y.size() * sizeof(float)) == 0;
+  std::printf("scene %s, n %ld, %ld settling frames, %ld substep pairs, %ld threads\n",
+              scene_name.c_str(), n, settle, pairs, threads);
+  std::printf("vector:    min %.3f  median %.3f ms a substep\n",
+              *std::min_element(t_fast.begin(), t_fast.end()), median(t_fast));
+  std::printf("reference: min %.3f  median %.3f ms a substep\n",
+              *std::min_element(t_ref.begin(), t_ref.end()), median(t_ref));
+  std::printf("states bitwise equal: %s\n", same ? "yes" : "NO");
+  return same ? 0 : 1;
+}
