@@ -1,7 +1,8 @@
 // ab_substep — times the grid backend's vector kernels against their scalar references on
 // one state, substep by substep in alternation, for machines whose speed drifts from minute
 // to minute (where timing one build and then the other measures the drift). Both worlds
-// start from the same settled scene and stay bitwise equal (checked at the end), so every
+// start from the same scene after its settling frames (emitters included) and stay bitwise
+// equal (checked at the end), so every
 // pair of substeps does the same work.
 //
 //   ab_substep [n=100000] [settle_frames=60] [pairs=200] [threads=1] [scene=lattice]
@@ -52,7 +53,7 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "ab_substep: %s\n", st.error().message.c_str());
       std::exit(2);
     }
-    for (long f = 0; f < settle; ++f) (void)st->world.step(pool);
+    for (long f = 0; f < settle; ++f) (void)st->step(pool);  // emitters pour (seed)
     return std::move(st).value();
   };
   auto fast = make(false);

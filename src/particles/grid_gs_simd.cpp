@@ -59,6 +59,7 @@ namespace {
 constexpr int kLanes = 16;
 constexpr int kRun = 8;        // candidates a ymm register takes
 constexpr int kMaxWidth = 13;  // strips wider than this take the scalar pass
+constexpr std::uint32_t kMinInRegisters = 4;  // rows with fewer particles take the scalar loop
 
 __mmask16 lanes_below(int n) { return static_cast<__mmask16>((1u << n) - 1u); }
 __mmask16 lanes_between(int b, int e) {
@@ -271,6 +272,19 @@ SPATIA_AVX512 inline float ordered_sum(__m512 v, int count) {
   return s;
 }
 
+// Row cy of the strip through the scalar loop, from memory. Not inlined into strip(), whose
+// AVX-512 target made GCC compile the same loop about twice as slow (a sparse seed scene,
+// every row through here: 15-16 against 7.3 ms a frame).
+[[gnu::noinline]] void scalar_strip_row(const StripEdges& e, int rows, int cy, const GsView& v) {
+  HalfCell c;
+  for (int lx = 0; lx < e.ws; ++lx) {
+    const std::uint32_t id = e.cell(lx, cy);
+    if (v.start[id] == v.start[id + 1]) continue;
+    fill_half_cell(e, v.start, rows, lx, cy, c);
+    gs_cell(v, c);
+  }
+}
+
 SPATIA_AVX512 std::size_t strip(const GridSpec& g, int s, const GsView& v) {
   const StripEdges e(g, s);
   const std::uint32_t* st = v.start;
@@ -280,23 +294,31 @@ SPATIA_AVX512 std::size_t strip(const GridSpec& g, int s, const GsView& v) {
   Row rows[2];
   Row* cur = &rows[0];
   Row* up = &rows[1];
-  describe(*cur, e, st, 0);
   LaneRuns runs;
   Regs r0{}, r1{};
-  bool held = false;  // r0 holds row cy (with the pushes of the row below)
+  bool held = false;       // r0 holds row cy (with the pushes of the row below)
+  bool described = false;  // *cur describes row cy
   std::size_t in_registers = 0;
+  auto scalar_row = [&](int cy) { scalar_strip_row(e, g.rows, cy, v); };
   for (int cy = 0; cy < g.rows; ++cy, std::swap(cur, up)) {
     const bool top = cy + 1 >= g.rows;
+    const std::uint32_t first = e.cell(0, cy);
+    const std::uint32_t in_row = st[first + static_cast<std::uint32_t>(e.ws)] - st[first];
+    if (in_row < kMinInRegisters) {
+      // An empty or sparse row: loading and storing two rows would cost more than it saves.
+      if (held) store_row(v, *cur, r0.x, r0.y, r0.x, r0.y);
+      held = false;
+      described = false;
+      if (in_row > 0) scalar_row(cy);
+      continue;
+    }
+    if (!described) describe(*cur, e, st, cy);
     if (!top) describe(*up, e, st, cy + 1);
+    described = !top;  // the swap makes up the next row's cur
     if (!lane_runs(e, *cur, *up, top, iota, runs)) {
       if (held) store_row(v, *cur, r0.x, r0.y, r0.x, r0.y);
       held = false;
-      HalfCell c;
-      for (int lx = 0; lx < e.ws; ++lx) {
-        if (cur->slot[lx + 1] == cur->slot[lx + 2]) continue;
-        fill_half_cell(e, st, g.rows, lx, cy, c);
-        gs_cell(v, c);
-      }
+      scalar_row(cy);
       continue;
     }
     if (!held) r0 = load_row(v, *cur);
@@ -378,7 +400,12 @@ SPATIA_AVX512 std::size_t strip(const GridSpec& g, int s, const GsView& v) {
 }  // namespace
 
 std::size_t gs_strip_avx512(const GridSpec& g, int s, const GsView& v) {
-  if (StripEdges(g, s).ws > kMaxWidth) {
+  const StripEdges e(g, s);
+  // Sparse strips (a pour, the empty space above a pile) go through the scalar pass whole:
+  // walking them row by row here costs more than the registers save.
+  const std::uint32_t particles = v.start[e.cell(0, g.rows)] - v.start[e.cell(0, 0)];
+  const auto strip_cells = static_cast<std::uint64_t>(e.ws) * static_cast<std::uint64_t>(g.rows);
+  if (e.ws > kMaxWidth || 5 * static_cast<std::uint64_t>(particles) < 3 * strip_cells) {  // < 0.6 a cell
     gs_strip_reference(g, s, v);
     return 0;
   }

@@ -46,7 +46,7 @@ Sorted sort_into(const GridSpec& g, const std::vector<float>& x, const std::vect
 
 struct Case {
   int cols, rows;
-  std::size_t n;
+  float per_cell;  // particles a cell on average
   bool clumps, circle;
 };
 
@@ -71,15 +71,15 @@ std::size_t run(const GridSpec& g, Sorted& s, bool simd, bool circle, int passes
 
 TEST(GridGaussSeidel, vector_pass_matches_the_reference_bitwise) {
   if (!gs_simd_available()) GTEST_SKIP() << "this CPU has no AVX-512 (F, VL)";
+  // Dense enough for the vector pass (it sends strips of fewer than 0.6 particles a cell on
+  // average to the scalar pass whole), and one sparse grid that takes that route.
   const Case cases[] = {
-      {7, 5, 60, false, false},      {16, 16, 400, false, false}, {40, 30, 2000, true, false},
-      {300, 300, 6000, true, false}, {300, 40, 6000, true, true}, {130, 60, 3000, false, true},
-      {257, 9, 2000, true, false},   {520, 50, 5000, true, false}, {900, 20, 4000, true, false},
-      {3, 1, 30, true, false},       {1, 200, 300, true, true},
+      {7, 5, 1.5f, false, false},   {16, 16, 1.2f, false, false}, {40, 30, 1.5f, true, false},
+      {300, 40, 1.5f, true, true},  {130, 60, 1.0f, false, true}, {257, 9, 1.5f, true, false},
+      {520, 50, 1.5f, true, false}, {900, 20, 0.5f, true, false}, {3, 1, 4.0f, false, false},
+      {1, 200, 3.0f, true, true},   {300, 300, 0.05f, false, false},
   };
   std::mt19937 rng(17);
-  std::size_t total_in_registers = 0;
-  std::size_t total_rows = 0;
   for (const Case& c : cases) {
     const Box2 bounds{{-1.0f, -1.0f}, {1.0f, 1.0f}};
     const GridSpec g = GridSpec::make(bounds, c.cols, c.rows);
@@ -87,7 +87,8 @@ TEST(GridGaussSeidel, vector_pass_matches_the_reference_bitwise) {
     const float rmax = 0.5f * std::min(cw, ch);  // cells at least one diameter
     std::uniform_real_distribution<float> u(-1.0f, 1.0f), rad(0.3f * rmax, rmax);
     std::vector<float> x, y, r;
-    while (x.size() < c.n) {
+    const auto n = static_cast<std::size_t>(c.per_cell * static_cast<float>(c.cols * c.rows));
+    while (x.size() < n) {
       const std::size_t k = x.size();
       float px = u(rng), py = u(rng);
       if (c.clumps && k % 3 == 0) {  // a third in a clump of about 3x3 cells: full rows
@@ -110,8 +111,17 @@ TEST(GridGaussSeidel, vector_pass_matches_the_reference_bitwise) {
     const std::vector<float> x0 = ref.x;
     run(g, ref, false, c.circle, 3);
     const std::size_t in_registers = run(g, fast, true, c.circle, 3);
-    total_in_registers += in_registers;
-    total_rows += static_cast<std::size_t>(3 * g.strips * g.rows);
+    // Which way each grid went: in registers where its strips are narrow enough and dense
+    // enough (the clumps' rows, too full, still through the scalar loop); else never.
+    const std::size_t rows = static_cast<std::size_t>(3 * g.strips * g.rows);
+    if (g.strip_w <= 13 && c.per_cell >= 1.0f) {
+      EXPECT_GT(in_registers, rows / 10) << c.cols << "x" << c.rows;
+      if (c.clumps) {
+        EXPECT_LT(in_registers, rows) << c.cols << "x" << c.rows;
+      }
+    } else {
+      EXPECT_EQ(in_registers, 0u) << c.cols << "x" << c.rows;
+    }
     const std::size_t bytes = ref.x.size() * sizeof(float);
     EXPECT_EQ(std::memcmp(ref.x.data(), fast.x.data(), bytes), 0) << c.cols << "x" << c.rows;
     EXPECT_EQ(std::memcmp(ref.y.data(), fast.y.data(), bytes), 0) << c.cols << "x" << c.rows;
@@ -119,9 +129,6 @@ TEST(GridGaussSeidel, vector_pass_matches_the_reference_bitwise) {
     for (std::size_t i = 0; i < x0.size(); ++i) moved += ref.x[i] != x0[i];
     EXPECT_GT(moved, x0.size() / 20) << c.cols << "x" << c.rows;
   }
-  // Both ways through the pass ran: rows in registers, and rows that did not fit.
-  EXPECT_GT(total_in_registers, total_rows / 4);
-  EXPECT_LT(total_in_registers, total_rows);
 }
 
 }  // namespace
