@@ -34,21 +34,15 @@
 #include <cstdint>
 #include <utility>
 
+#include "avx512.hpp"
 #include "grid_gs.hpp"
-
-#if defined(__x86_64__)
-#include <immintrin.h>
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#endif
-#endif
 
 namespace spatia::particles {
 
 #if defined(__x86_64__)
 
 bool gs_simd_available() {
-  static const bool ok = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl");
+  static const bool ok = avx512::available(false);
   return ok;
 }
 
@@ -66,12 +60,7 @@ __mmask16 lanes_between(int b, int e) {
   return static_cast<__mmask16>(lanes_below(e) & ~lanes_below(b));
 }
 
-template <class T>
-T* shifted(T* base, std::ptrdiff_t offset) {
-  return reinterpret_cast<T*>(reinterpret_cast<std::uintptr_t>(base) +
-                              static_cast<std::uintptr_t>(offset *
-                                                          static_cast<std::ptrdiff_t>(sizeof(T))));
-}
+using avx512::shifted;
 
 // One strip row: where its particles are in the sorted arrays and in the lanes.
 struct Row {

@@ -15,24 +15,15 @@
 
 #include <cstddef>
 
+#include "avx512.hpp"
 #include "contact.hpp"
-
-#if defined(__x86_64__)
-#include <immintrin.h>
-// GCC 12 reports the _mm*_undefined_*() placeholders inside its own intrinsic headers as
-// "may be used uninitialized" once they are inlined here; they are don't-care inputs.
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#endif
-#endif
 
 namespace spatia::particles {
 
 #if defined(__x86_64__)
 
 bool jacobi_simd_available() {
-  static const bool ok = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
-                         __builtin_cpu_supports("avx512vl");
+  static const bool ok = avx512::available(true);
   return ok;
 }
 
@@ -43,13 +34,7 @@ namespace {
 constexpr int kLanes = 16;
 constexpr int kMaxWindows = 8;  // blocks with more candidates read the spans directly
 
-// base + offset elements, as an address only (offset may be negative for masked-off lanes,
-// which AVX-512 never touches).
-template <class T>
-const T* shifted(const T* base, std::ptrdiff_t offset) {
-  return reinterpret_cast<const T*>(reinterpret_cast<std::uintptr_t>(base) +
-                                    static_cast<std::uintptr_t>(offset * static_cast<std::ptrdiff_t>(sizeof(T))));
-}
+using avx512::shifted;
 
 struct Window {
   __m512 x, y, r;
