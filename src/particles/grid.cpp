@@ -26,6 +26,9 @@
 // the row above it by the boundary only afterwards, leaving the deepest overlaps of a pile
 // on the floor (max pen/d 0.45 -> 0.30 on the settled 100k lattice).
 //
+// On CPUs with AVX-512 the pass holds each strip row and the row above it in registers
+// (grid_gs_simd.cpp), with the same float operations in the same order: the same bits.
+//
 // A strip's pass writes only its own particles and the nearest column of each neighbouring
 // strip, so with strips >= 2 columns wide every other strip can run at once. The order
 // inside a strip (bottom-up, which is also the order in which a pile's weight must travel)

@@ -17,8 +17,9 @@
 //
 // For a particle in own cell c, its half neighbourhood is two runs of lanes: the rest of its
 // cell and the cell to its right in its own row, and the cells c-1..c+1 of the row above.
-// One two-source permute packs both runs into one register (up to 8 lanes each), so one
-// square root and one division cover all its candidates; the pushes go back into the two
+// One two-source permute packs both runs into one register, so one square root and one
+// division cover all its candidates (on 8 lanes; the next 8 only for a particle with more
+// candidates, which is rare); the pushes go back into the two
 // row registers by masked subtractions through the inverse permutes, and the particle's own
 // new position goes into a third register, off the chain, since no later particle of the
 // pass reads it. When the row is done it is stored (three masked stores) and the row above
@@ -28,8 +29,11 @@
 // exactly zero and still updates its candidate by -(±0) as gs_pair does, and a particle's
 // sum adds its contacts in candidate order (the zeros of the others change no bit of a sum
 // that starts at +0). Coincident centres take gs_pair's rule lane by lane. Rows that do not
-// fit (more than 16 particles with their edge cells, or more than 8 candidates in either
-// run) are resolved by gs_cell from memory, after the registers are stored.
+// fit (more than 16 particles with their edge cells, or a particle with more than 16
+// candidates) and rows of fewer than 4 particles are resolved by gs_cell from memory, after
+// the registers are stored; strips of fewer than 0.6 particles a cell, and strips wider
+// than 13 cells, take the scalar pass whole. The choice depends on the particles only, so
+// the state is the same on any thread count, and the scalar pass's on any CPU.
 #include <cstddef>
 #include <cstdint>
 #include <utility>
