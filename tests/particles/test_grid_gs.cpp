@@ -6,6 +6,7 @@
 // borders and outside the grid's bounds, and both containers.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdint>
 #include <cstring>
 #include <random>
