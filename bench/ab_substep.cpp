@@ -2,8 +2,7 @@
 // one state, substep by substep in alternation, for machines whose speed drifts from minute
 // to minute (where timing one build and then the other measures the drift). Both worlds
 // start from the same scene after its settling frames (emitters included) and stay bitwise
-// equal (checked at the end), so every
-// pair of substeps does the same work.
+// equal (checked at the end), so every pair of substeps does the same work.
 //
 //   ab_substep [n=100000] [settle_frames=60] [pairs=200] [threads=1] [scene=lattice]
 #include <algorithm>
