@@ -265,9 +265,10 @@ SPATIA_AVX512 inline float ordered_sum(__m512 v, int count) {
   return s;
 }
 
-// Row cy of the strip through the scalar loop, from memory. Not inlined into strip(), whose
-// AVX-512 target made GCC compile the same loop about twice as slow (a sparse seed scene,
-// every row through here: 15-16 against 7.3 ms a frame).
+// Row cy of the strip through the scalar loop, from memory: HalfCellCursor's walk for one
+// row. Out of line or inlined into strip() measured the same (a sparse seed scene with
+// every row sent here: 14.5-14.9 against 15-16 ms a frame, the scalar pass 7.3): the cost
+// there was walking rows one by one, which sparse strips now skip.
 [[gnu::noinline]] void scalar_strip_row(const StripEdges& e, int rows, int cy, const GsView& v) {
   HalfCell c;
   for (int lx = 0; lx < e.ws; ++lx) {
