@@ -30,10 +30,13 @@ else()
   target_sources(spatia_particles PRIVATE particles/gpu_stub.cpp)
 endif()
 target_link_libraries(spatia_particles PUBLIC spatia_core PRIVATE fmt::fmt spatia_warnings)
-# sqrtf must not set errno, so that the overlap loops vectorise; no other fast-math. No
-# FMA contraction either: the same build gives the same bits on every x86-64 level.
+# sqrtf must not set errno, and the compiler may assume FP exceptions never trap (so that
+# a select between a quotient and 1 is not kept as a branch around the division), so that
+# the per-particle loops vectorise. Neither changes a value; no other fast-math (no
+# reassociation). No FMA contraction either: the same build gives the same bits on every
+# x86-64 level.
 target_compile_options(spatia_particles PRIVATE
-  $<$<COMPILE_LANGUAGE:CXX>:-fno-math-errno -ffp-contract=off>)
+  $<$<COMPILE_LANGUAGE:CXX>:-fno-math-errno -fno-trapping-math -ffp-contract=off>)
 
 # ---- scenes (shared by tests, benchmarks and the viewer) -------------------------------------
 add_library(spatia_scenes ${PROJECT_SOURCE_DIR}/scenes/particles.cpp)

@@ -276,6 +276,8 @@ nlohmann::json to_json(const BenchArgs& a, const RunResult& r) {
           {"broad_phase_ms", r.phases.broad_phase_s * 1e3},
           {"resolve_ms", r.phases.resolve_s * 1e3},
           {"boundary_ms", r.phases.boundary_s * 1e3},
+          {"grid_moved", r.phases.grid_moved},
+          {"grid_sorts", r.phases.grid_sorts},
           {"scale_world", r.spec.scale_world},
           {"warmup", r.spec.warmup},
           {"warmed_on", particles::backend_name(r.warmed_on)},
@@ -292,7 +294,8 @@ const char* kCsvColumns[] = {"sweep",        "scene",        "backend",
                              "gpu_block",    "grid_overflow", "integrate_ms",
                              "broad_phase_ms",               "resolve_ms",
                              "boundary_ms",  "scale_world",  "warmup",
-                             "frames",       "warmed_on"};
+                             "frames",       "warmed_on",    "grid_moved",
+                             "grid_sorts"};
 
 std::string csv_cell(const nlohmann::json& v) {
   if (v.is_string()) return v.get<std::string>();

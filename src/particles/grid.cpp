@@ -4,13 +4,22 @@
 // ----------------------
 // The study kept a fixed-capacity list of particle indices per cell and let threads write
 // the same particles at once. That drops particles in dense cells, races, and reads the
-// particle arrays in random order. Here every substep does:
+// particle arrays in random order. Here the solver keeps the particle state itself, in cell
+// order (World hands it over and asks for it back, as with the GPU backends), so that one
+// cell's particles, and one strip's, are contiguous in memory. Every substep does:
 //
-//   keys      key[i] = strip-major cell id of particle i           (parallel over particles)
-//   sort      stable counting sort of indices by key -> order[], cell start[] (no capacity)
-//   gather    sx/sy/sr[k] = x/y/r[order[k]]: particles of one cell, one strip, contiguous
-//   resolve   Gauss-Seidel (default) or Jacobi passes over the sorted copies
-//   scatter   x/y[order[k]] = sx/sy[k]
+//   integrate  Verlet on the sorted arrays; each particle's new cell is checked against the
+//              cell it sits in, and the few that left it are listed            (parallel)
+//   reorder    the listed particles are taken out and put back at their new cells' places,
+//              moving only the runs of particles between them (memmove)      (per array)
+//   resolve    Gauss-Seidel (default) or Jacobi passes over the sorted arrays
+//   boundary   clamp into the container, speed limit                          (parallel)
+//
+// The order is always (cell, world index): the order a stable counting sort of the world's
+// arrays gives, which is what the reference (WorldDef::reference_kernels) does every
+// substep, and what the solver falls back to when more than one particle in 16 changed
+// cell, the grid changed, or the world replaced the particles. So the fast path and the
+// reference give the same bits.
 //
 //      cols ->   strip 0     strip 1     strip 2      (strip_w columns each)
 //             +-----------+-----------+-----------+
@@ -34,17 +43,20 @@
 // inside a strip (bottom-up, which is also the order in which a pile's weight must travel)
 // does not depend on the thread count, so the result is bitwise identical for any pool
 // size. (Four colours of strips rather than two, so that two strips running at once never
-// write the same strip's cache lines.) The counting sort is stable, so its output is unique.
+// write the same strip's cache lines.)
 //
 // Jacobi computes each particle's push from all 8 neighbouring cells at the same
 // positions and writes only that particle: the scheme a one-thread-per-particle GPU
-// backend uses (issue 3), so that backend will have a CPU twin to be checked against.
+// backend uses (issue 3), so that backend has a CPU twin to be checked against.
+#include <fmt/format.h>
+
 #include <algorithm>
-#include <cassert>
 #include <cstdint>
+#include <cstring>
 #include <vector>
 
 #include "contact.hpp"
+#include "cpu_steps.hpp"
 #include "grid_cells.hpp"
 #include "grid_gs.hpp"
 #include "grid_jacobi.hpp"
@@ -70,64 +82,156 @@ GridSpec GridSpec::make(const Box2& bounds, int cols, int rows) {
 
 namespace {
 
+bool same_grid(const GridSpec& a, const GridSpec& b) {
+  return a.bounds.lo.x == b.bounds.lo.x && a.bounds.lo.y == b.bounds.lo.y &&
+         a.bounds.hi.x == b.bounds.hi.x && a.bounds.hi.y == b.bounds.hi.y && a.cols == b.cols &&
+         a.rows == b.rows && a.strip_w == b.strip_w;
+}
+
+// A particle that left its cell in the last integration (or was added since): where it
+// sits in cell order, and the cell it goes to.
+struct Move {
+  std::uint32_t key;  // new cell
+  std::uint32_t id;   // world index
+  std::uint32_t pos;  // position in cell order before the reorder
+};
+
+// A run of particles that stay, moved from src to dst by the reorder.
+struct Shift {
+  std::uint32_t src, dst, len;
+};
+
+// Marks a listed particle's id while the reorder looks for insertion places.
+constexpr std::uint32_t kListed = 0x80000000u;
+
 class GridSolver final : public Solver {
  public:
   Backend backend() const override { return Backend::grid; }
+  bool owns_state() const override { return true; }
 
-  void collide(ParticleArrays& p, const WorldDef& def, const GridSpec& grid, ThreadPool& pool,
-               StepStats& stats) override {
-    const std::size_t n = p.size();
-    if (n == 0) return;
-    Stopwatch sw;
-    build(p, grid, pool);
-    stats.broad_phase_s += sw.seconds();
-    sw.reset();
-    const float response = def.response;
-    const SubstepParams sp = make_substep_params(def);  // the container, for Gauss-Seidel
-    for (int it = 0; it < def.iterations; ++it) {
-      if (def.solver == SolverMode::gauss_seidel) {
-        gauss_seidel_pass(grid, response, sp, def.reference_kernels, pool);
-        // The walls between passes too (World applies them after the last), so that the
-        // next pass starts from particles inside and pushes against the walls.
-        if (it + 1 < def.iterations) {
-          pool.parallel_for(n, 8192, [&](std::size_t b, std::size_t e, std::size_t) {
-            for (std::size_t k = b; k < e; ++k) contain_one(sp, sx_[k], sy_[k], sr_[k]);
-          });
-        }
-      } else if (!def.reference_kernels && jacobi_simd_available()) {
-        jacobi_pass_simd(grid, response, pool);
-      } else {
-        jacobi_pass(grid, response, pool);
+  Status upload(const ParticleArrays& p, std::size_t first) override {
+    if (p.size() >= kListed) {
+      return invalid_input(fmt::format("grid backend: {} particles; at most {} are supported",
+                                       p.size(), kListed - 1));
+    }
+    const std::size_t held = x_.size();
+    if (first == 0 || stale_) {
+      // Rebuilt from p (the world's arrays, current now) before the next substep.
+      stale_ = true;
+      return {};
+    }
+    if (first != held) {
+      return Error{ErrorCode::internal, "grid backend: upload must append after the last particle"};
+    }
+    const bool forces = any_force(p, first);
+    if (forces && !forces_) {
+      ax_.assign(held, 0.0f);
+      ay_.assign(held, 0.0f);
+      forces_ = true;
+    }
+    for (std::size_t i = first; i < p.size(); ++i) {  // listed as moves by the next substep
+      x_.push_back(p.x[i]);
+      y_.push_back(p.y[i]);
+      px_.push_back(p.px[i]);
+      py_.push_back(p.py[i]);
+      r_.push_back(p.r[i]);
+      id_.push_back(static_cast<std::uint32_t>(i));
+      if (forces_) {
+        ax_.push_back(p.ax[i]);
+        ay_.push_back(p.ay[i]);
       }
     }
-    pool.parallel_for(n, 4096, [&](std::size_t b, std::size_t e, std::size_t) {
-      for (std::size_t k = b; k < e; ++k) {
-        p.x[order_[k]] = sx_[k];
-        p.y[order_[k]] = sy_[k];
+    return {};
+  }
+
+  Status download(ParticleArrays& p) override {
+    if (stale_) return {};  // p is the newer state
+    const std::size_t n = x_.size();
+    if (p.size() < n) return Error{ErrorCode::internal, "grid backend: host arrays too small"};
+    for (std::size_t k = 0; k < n; ++k) {
+      const std::uint32_t i = id_[k];
+      p.x[i] = x_[k];
+      p.y[i] = y_[k];
+      p.px[i] = px_[k];
+      p.py[i] = py_[k];
+    }
+    return {};
+  }
+
+  Status run_substeps(const WorldDef& def, const GridSpec& grid, int count, bool, StepStats& stats,
+                      ThreadPool& pool, ParticleArrays& host) override {
+    const SubstepParams sp = make_substep_params(def);
+    for (int s = 0; s < count; ++s) {
+      if (stale_ && host.size() == 0) {
+        clear_state();
+        return {};
       }
-    });
-    stats.resolve_s += sw.seconds();
+      if (x_.empty() && !stale_) return {};
+      if (Status st = substep(def, sp, grid, pool, host, stats); !st) return st;
+    }
+    return {};
   }
 
   std::size_t heap_bytes() const override {
-    return (key_.capacity() + order_.capacity() + start_.capacity()) *
-               sizeof(std::uint32_t) +
-           (sx_.capacity() + sy_.capacity() + sr_.capacity() + jx_.capacity() +
-            jy_.capacity()) *
-               sizeof(float);
+    std::size_t b = 0;
+    for (const auto* v : {&x_, &y_, &px_, &py_, &r_, &ax_, &ay_, &jx_, &jy_, &tmp_})
+      b += v->capacity() * sizeof(float);
+    for (const auto* v : {&id_, &start_, &removed_, &ins_, &col_base_, &col_ws_})
+      b += v->capacity() * sizeof(std::uint32_t);
+    b += moves_.capacity() * sizeof(Move) + shifts_.capacity() * sizeof(Shift);
+    for (const auto& c : chunk_moves_) b += c.capacity() * sizeof(Move);
+    return b;
   }
 
  private:
-  // ---- insertion: keys, stable counting sort, gather ---------------------------------
-  void build(const ParticleArrays& p, const GridSpec& g, ThreadPool& pool) {
-    const std::size_t n = p.size();
-    const std::uint32_t cells = g.cells();
-    key_.resize(n);
-    order_.resize(n);
-    start_.assign(static_cast<std::size_t>(cells) + 1, 0);
-    // cell_id without a division: per column, its strip's base + offset and width.
-    if (col_base_.size() != static_cast<std::size_t>(g.cols) || tables_rows_ != g.rows ||
-        tables_strip_w_ != g.strip_w) {
+  void clear_state() {
+    for (auto* v : {&x_, &y_, &px_, &py_, &r_, &ax_, &ay_}) v->clear();
+    id_.clear();
+    start_.clear();
+    sorted_ = 0;
+    forces_ = false;
+    stale_ = false;
+    have_spec_ = false;
+  }
+
+  Status substep(const WorldDef& def, const SubstepParams& sp, const GridSpec& grid,
+                 ThreadPool& pool, ParticleArrays& host, StepStats& stats) {
+    Stopwatch sw;
+    const bool rebuild = stale_ || !have_spec_ || !same_grid(grid, spec_) || def.reference_kernels;
+    if (rebuild) {
+      // The reference: the world's arrays integrated in index order, then sorted afresh.
+      if (Status s = download(host); !s) return s;
+      integrate_all(host, sp, pool);
+      stats.integrate_s += sw.seconds();
+      sw.reset();
+      build(host, grid, pool);
+      ++stats.grid_sorts;
+    } else {
+      const bool too_many = integrate_and_list_moves(sp, pool);  // the cell order stays valid
+      stats.integrate_s += sw.seconds();
+      sw.reset();
+      if (too_many) {
+        if (Status s = download(host); !s) return s;
+        build(host, grid, pool);
+        ++stats.grid_sorts;
+      } else {
+        stats.grid_moved += reorder(pool);
+      }
+    }
+    stats.broad_phase_s += sw.seconds();
+    sw.reset();
+    resolve(def, grid, sp, pool);
+    stats.resolve_s += sw.seconds();
+    sw.reset();
+    boundary_all(x_.size(), x_.data(), y_.data(), px_.data(), py_.data(), r_.data(), sp, pool);
+    stats.boundary_s += sw.seconds();
+    return {};
+  }
+
+  // ---- cell keys ---------------------------------------------------------------------
+  void set_grid(const GridSpec& g) {
+    if (!have_spec_ || !same_grid(g, spec_)) {
+      // cell id without a division: per column, its strip's base + offset, and width.
       col_base_.resize(static_cast<std::size_t>(g.cols));
       col_ws_.resize(static_cast<std::size_t>(g.cols));
       for (int cx = 0; cx < g.cols; ++cx) {
@@ -135,51 +239,270 @@ class GridSolver final : public Solver {
         col_ws_[static_cast<std::size_t>(cx)] =
             static_cast<std::uint32_t>(g.strip_width(cx / g.strip_w));
       }
-      tables_rows_ = g.rows;
-      tables_strip_w_ = g.strip_w;
     }
-    pool.parallel_for(n, 8192, [&](std::size_t b, std::size_t e, std::size_t) {
-      const std::uint32_t* cb = col_base_.data();
-      const std::uint32_t* cw = col_ws_.data();
-      for (std::size_t i = b; i < e; ++i) {
-        const auto cx = static_cast<std::size_t>(g.col_of(p.x[i]));
-        const auto cy = static_cast<std::uint32_t>(g.row_of(p.y[i]));
-        key_[i] = cb[cx] + cy * cw[cx];
-      }
-    });
-    // One serial counting sort: measured faster here than a two-level parallel sort
-    // (bucket by strip, then each strip in parallel), whose extra passes cost more than
-    // the second thread saves. The other passes of the substep are parallel.
-    sort_serial(cells);
-    sx_.resize(n);
-    sy_.resize(n);
-    sr_.resize(n);
-    pool.parallel_for(n, 8192, [&](std::size_t b, std::size_t e, std::size_t) {
-      for (std::size_t k = b; k < e; ++k) {
-        const std::uint32_t i = order_[k];
-        sx_[k] = p.x[i];
-        sy_[k] = p.y[i];
-        sr_[k] = p.r[i];
-      }
-    });
+    spec_ = g;
+    have_spec_ = true;
+  }
+  std::uint32_t key_of(float x, float y) const {
+    const auto cx = static_cast<std::size_t>(spec_.col_of(x));
+    return col_base_[cx] + static_cast<std::uint32_t>(spec_.row_of(y)) * col_ws_[cx];
   }
 
-  // Counting sort. start_[c] is first each cell's begin and serves as its write cursor,
-  // which leaves it holding the cell's end; shifting by one cell restores the begins.
-  void sort_serial(std::uint32_t cells) {
-    const std::size_t n = key_.size();
-    for (std::size_t i = 0; i < n; ++i) ++start_[key_[i] + 1];
+  // ---- the full sort (reference, and fallback) ----------------------------------------
+  // A stable counting sort of the world's arrays by cell, then a gather. The key is worked
+  // out twice rather than stored (4 bytes a particle less).
+  void build(const ParticleArrays& p, const GridSpec& g, ThreadPool& pool) {
+    const std::size_t n = p.size();
+    set_grid(g);
+    const std::uint32_t cells = g.cells();
+    start_.assign(static_cast<std::size_t>(cells) + 1, 0);
+    for (std::size_t i = 0; i < n; ++i) ++start_[key_of(p.x[i], p.y[i]) + 1];
     for (std::uint32_t c = 0; c < cells; ++c) start_[c + 1] += start_[c];
-    for (std::size_t i = 0; i < n; ++i) order_[start_[key_[i]]++] = static_cast<std::uint32_t>(i);
+    id_.resize(n);
+    // start_[c] serves as cell c's write cursor, which leaves it at the cell's end;
+    // shifting by one cell restores the begins.
+    for (std::size_t i = 0; i < n; ++i)
+      id_[start_[key_of(p.x[i], p.y[i])]++] = static_cast<std::uint32_t>(i);
     std::copy_backward(start_.begin(), start_.end() - 2, start_.end() - 1);
     start_[0] = 0;
+    forces_ = any_force(p, 0);
+    for (auto* v : {&x_, &y_, &px_, &py_, &r_}) v->resize(n);
+    ax_.resize(forces_ ? n : 0);
+    ay_.resize(forces_ ? n : 0);
+    pool.parallel_for(n, 8192, [&](std::size_t b, std::size_t e, std::size_t) {
+      for (std::size_t k = b; k < e; ++k) {
+        const std::uint32_t i = id_[k];
+        x_[k] = p.x[i];
+        y_[k] = p.y[i];
+        px_[k] = p.px[i];
+        py_[k] = p.py[i];
+        r_[k] = p.r[i];
+        if (forces_) {
+          ax_[k] = p.ax[i];
+          ay_[k] = p.ay[i];
+        }
+      }
+    });
+    sorted_ = n;
+    stale_ = false;
   }
 
-  // ---- Gauss-Seidel (grid_gs.hpp) ---------------------------------------------------
+  // ---- the fast path: integrate, list the particles that changed cell, reorder ----------
+  // Returns true when more than one particle in 16 must move (then a full sort is cheaper).
+  bool integrate_and_list_moves(const SubstepParams& sp, ThreadPool& pool) {
+    const std::size_t n = x_.size();
+    chunk_moves_.resize(static_cast<std::size_t>(pool.size()));
+    for (auto& c : chunk_moves_) c.clear();  // parallel_for may use fewer parts than threads
+    std::vector<char> over(chunk_moves_.size(), 0);
+    pool.parallel_for(n, 1024, [&](std::size_t b, std::size_t e, std::size_t c) {
+      over[c] = list_moves(sp, b, e, chunk_moves_[c]) ? 0 : 1;
+    });
+    for (char o : over)
+      if (o) return true;
+    return false;
+  }
+
+  // Sorted particles [b, e): integrated, and those whose cell changed listed in mv (false
+  // when there are too many, more than one in 16).
+  bool list_moves(const SubstepParams& sp, std::size_t b, std::size_t e, std::vector<Move>& mv) {
+    mv.clear();
+    const std::size_t limit = (e - b) / 16 + 16;
+    float *x = x_.data(), *y = y_.data(), *px = px_.data(), *py = py_.data();
+    const float* ax = forces_ ? ax_.data() : nullptr;
+    const float* ay = forces_ ? ay_.data() : nullptr;
+    const std::uint32_t* st = start_.data();
+    const std::uint32_t* ids = id_.data();
+    const std::uint32_t* cb = col_base_.data();
+    const std::uint32_t* cw = col_ws_.data();
+    const GridSpec g = spec_;
+    const std::size_t sorted = sorted_;
+    // The cell holding sorted position b: the last one that starts at or before it.
+    std::uint32_t cell = 0;
+    if (b < sorted) {
+      cell = static_cast<std::uint32_t>(
+          std::upper_bound(start_.begin(), start_.end(), static_cast<std::uint32_t>(b)) -
+          start_.begin() - 1);
+    }
+    std::uint32_t next = cell + 1;  // the first cell whose start is not yet counted
+    bool fits = true;
+    // A block at a time: integrate it, work out its particles' cells (keys), and the cell
+    // each sits in (from the cell starts inside the block, a count per position summed
+    // along: no branch per particle on how many cells are empty), then compare.
+    constexpr std::size_t kBlock = 1024;
+    std::uint32_t keys[kBlock];
+    std::uint32_t starts_at[kBlock];
+    for (std::size_t b0 = b; b0 < e; b0 += kBlock) {
+      const std::size_t e0 = std::min(e, b0 + kBlock);
+      const std::size_t len = e0 - b0;
+      integrate_range(sp, b0, e0, x, y, px, py, ax, ay);
+      for (std::size_t j = 0; j < len; ++j) {
+        const auto cx = static_cast<std::size_t>(g.col_of(x[b0 + j]));
+        keys[j] = cb[cx] + static_cast<std::uint32_t>(g.row_of(y[b0 + j])) * cw[cx];
+      }
+      const std::size_t in_order = b0 < sorted ? std::min(e0, sorted) - b0 : 0;
+      if (in_order > 0) {
+        std::fill(starts_at, starts_at + in_order, 0u);
+        const std::size_t end = b0 + in_order;
+        for (; st[next] < end; ++next) ++starts_at[st[next] - b0];
+      }
+      for (std::size_t j = 0; j < len; ++j) {
+        if (j < in_order) {
+          cell += starts_at[j];
+          if (keys[j] == cell) continue;
+        }
+        if (mv.size() == limit) {
+          fits = false;
+          continue;
+        }
+        mv.push_back(Move{keys[j], ids[b0 + j], static_cast<std::uint32_t>(b0 + j)});
+      }
+    }
+    return fits;
+  }
+
+  // Takes the listed particles out of the cell order and puts them back at their new
+  // cells' places, by (cell, world index). Only the runs of staying particles whose place
+  // changes are moved: between a particle's old and new place, for one that moved to a
+  // nearby cell.
+  // Returns how many were moved.
+  std::size_t reorder(ThreadPool& pool) {
+    moves_.clear();
+    for (const auto& c : chunk_moves_) moves_.insert(moves_.end(), c.begin(), c.end());
+    const std::size_t m = moves_.size();
+    const std::size_t n = x_.size();
+    if (m == 0) {
+      sorted_ = n;
+      return 0;
+    }
+    // Old positions, ascending (the lists come in position order); mark them in id_.
+    removed_.resize(m);
+    for (std::size_t t = 0; t < m; ++t) {
+      removed_[t] = moves_[t].pos;
+      id_[moves_[t].pos] |= kListed;
+    }
+    std::sort(moves_.begin(), moves_.end(), [](const Move& a, const Move& b) {
+      return a.key != b.key ? a.key < b.key : a.id < b.id;
+    });
+    // Where each one goes among the particles that stay (their order, with the listed
+    // ones left out): after the staying particles of earlier cells and those of its own
+    // cell with a smaller world index.
+    ins_.resize(m);
+    for (std::size_t t = 0; t < m; ++t) {
+      const std::uint32_t s0 = start_[moves_[t].key];
+      const std::uint32_t s1 = start_[moves_[t].key + 1];
+      std::uint32_t at = s0 - static_cast<std::uint32_t>(
+                                  std::lower_bound(removed_.begin(), removed_.end(), s0) -
+                                  removed_.begin());
+      for (std::uint32_t j = s0; j < s1; ++j) at += id_[j] < moves_[t].id;  // listed: >= kListed
+      ins_[t] = at;
+    }
+    // Runs of staying particles with the same displacement. A staying particle with index
+    // c among them is at c + (listed particles before it) and goes to c + (insertions at
+    // or before c).
+    shifts_.clear();
+    const std::size_t kept = n - m;
+    std::size_t r = 0, t = 0;
+    for (std::size_t c = 0; c < kept;) {
+      while (r < m && removed_[r] - r <= c) ++r;
+      while (t < m && ins_[t] <= c) ++t;
+      std::size_t next = kept;
+      if (r < m) next = std::min<std::size_t>(next, removed_[r] - r);
+      if (t < m) next = std::min<std::size_t>(next, ins_[t]);
+      if (r != t) {
+        shifts_.push_back(Shift{static_cast<std::uint32_t>(c + r), static_cast<std::uint32_t>(c + t),
+                                static_cast<std::uint32_t>(next - c)});
+      }
+      c = next;
+    }
+    // Each array on its own: the listed values saved, runs moving right from the right
+    // end, runs moving left from the left end (neither overwrites a run not yet moved;
+    // places are a permutation), then the listed values at their new places.
+    std::vector<float>* floats[] = {&x_, &y_, &px_, &py_, &r_, &ax_, &ay_};
+    const std::size_t arrays = forces_ ? 8 : 6;  // the floats, then id_
+    tmp_.resize(m * (arrays - 1));
+    pool.run_chunks(arrays, [&](std::size_t a) {
+      if (a == arrays - 1) {
+        move_runs(id_.data());
+        for (std::size_t u = 0; u < m; ++u) id_[ins_[u] + u] = moves_[u].id;
+        return;
+      }
+      float* d = floats[a]->data();
+      float* saved = tmp_.data() + m * a;
+      for (std::size_t u = 0; u < m; ++u) saved[u] = d[moves_[u].pos];
+      move_runs(d);
+      for (std::size_t u = 0; u < m; ++u) d[ins_[u] + u] = saved[u];
+    });
+    // New cell starts: the staying particles before the cell's old start, plus the
+    // listed particles of earlier cells.
+    const std::size_t cells = start_.size() - 1;
+    pool.parallel_for(cells + 1, 16384, [&](std::size_t b, std::size_t e, std::size_t) {
+      std::size_t rr = static_cast<std::size_t>(
+          std::lower_bound(removed_.begin(), removed_.end(), start_[b]) - removed_.begin());
+      std::size_t tt = static_cast<std::size_t>(
+          std::lower_bound(moves_.begin(), moves_.end(), static_cast<std::uint32_t>(b),
+                           [](const Move& mv, std::uint32_t key) { return mv.key < key; }) -
+          moves_.begin());
+      for (std::size_t c = b; c < e; ++c) {  // each part reads and writes its own cells
+        const std::uint32_t s = start_[c];
+        while (rr < m && removed_[rr] < s) ++rr;
+        while (tt < m && moves_[tt].key < c) ++tt;
+        start_[c] = static_cast<std::uint32_t>(s - rr + tt);
+      }
+    });
+    sorted_ = n;
+    return m;
+  }
+
+  // Most runs are a few particles long (a particle that changed cell moved one cell, a
+  // few particles in cell order): copied in a loop, not through a memmove call each.
+  template <class T>
+  void move_runs(T* d) const {
+    for (auto it = shifts_.rbegin(); it != shifts_.rend(); ++it) {
+      if (it->dst < it->src) continue;
+      if (it->len >= 64) {
+        std::memmove(d + it->dst, d + it->src, it->len * sizeof(T));
+      } else {
+        T* to = d + it->dst;
+        const T* from = d + it->src;
+        for (std::uint32_t i = it->len; i > 0; --i) to[i - 1] = from[i - 1];
+      }
+    }
+    for (const Shift& s : shifts_) {
+      if (s.dst > s.src) continue;
+      if (s.len >= 64) {
+        std::memmove(d + s.dst, d + s.src, s.len * sizeof(T));
+      } else {
+        for (std::uint32_t i = 0; i < s.len; ++i) d[s.dst + i] = d[s.src + i];
+      }
+    }
+  }
+
+  // ---- the passes ------------------------------------------------------------------------
+  void resolve(const WorldDef& def, const GridSpec& g, const SubstepParams& sp, ThreadPool& pool) {
+    const std::size_t n = x_.size();
+    for (int it = 0; it < def.iterations; ++it) {
+      if (def.solver == SolverMode::gauss_seidel) {
+        gauss_seidel_pass(g, def.response, sp, def.reference_kernels, pool);
+        // The walls between passes too (the boundary comes after the last), so that the
+        // next pass starts from particles inside and pushes against the walls.
+        if (it + 1 < def.iterations) {
+          pool.parallel_for(n, 8192, [&](std::size_t b, std::size_t e, std::size_t) {
+            contain_range(sp, b, e, x_.data(), y_.data(), r_.data());
+          });
+        }
+      } else if (!def.reference_kernels && jacobi_simd_available()) {
+        jacobi_pass_simd(g, def.response, pool);
+      } else {
+        jacobi_pass(g, def.response, pool);
+      }
+    }
+  }
+
+  // Gauss-Seidel (grid_gs.hpp).
   static constexpr int kColours = 4;
   void gauss_seidel_pass(const GridSpec& g, float response, const SubstepParams& sp,
                          bool reference, ThreadPool& pool) {
-    const GsView v{sx_.data(), sy_.data(), sr_.data(), order_.data(), start_.data(), response, sp};
+    const GsView v{x_.data(), y_.data(), r_.data(), id_.data(), start_.data(), response, sp};
     const bool simd = !reference && gs_simd_available();
     // Four colours rather than two: strips s and s+2 would both write into strip s+1,
     // whose leftmost and rightmost columns share cache lines (false sharing).
@@ -197,8 +520,8 @@ class GridSolver final : public Solver {
     }
   }
 
-  // ---- Jacobi ------------------------------------------------------------------------
-  // Range of particles in cells [c0, c1] of row cy, split where the cells change strip.
+  // Jacobi. Range of particles in cells [c0, c1] of row cy, split where the cells change
+  // strip.
   template <class F>
   void for_row_segments(const GridSpec& g, int c0, int c1, int cy, F&& fn) const {
     while (c0 <= c1) {
@@ -209,52 +532,58 @@ class GridSolver final : public Solver {
     }
   }
 
+  // The scalar reference: each particle against its cell's 3x3 neighbourhood, strip by
+  // strip, cell by cell.
   void jacobi_pass(const GridSpec& g, float response, ThreadPool& pool) {
-    const std::size_t n = sx_.size();
+    const std::size_t n = x_.size();
     jx_.resize(n);
     jy_.resize(n);
-    pool.parallel_for(n, 2048, [&](std::size_t kb, std::size_t ke, std::size_t) {
-      for (std::size_t k = kb; k < ke; ++k) {
-        const std::uint32_t a = static_cast<std::uint32_t>(k);
-        const std::uint32_t ia = order_[a];
-        const float ax = sx_[a];
-        const float ay = sy_[a];
-        const float ar = sr_[a];
-        int cx = 0;
-        int cy = 0;
-        g.cell_coords(key_[ia], cx, cy);  // the cell it was sorted into, so pairs are symmetric
-        float cxs = 0.0f;
-        float cys = 0.0f;
-        for (int yy = std::max(cy - 1, 0); yy <= std::min(cy + 1, g.rows - 1); ++yy) {
-          for_row_segments(g, std::max(cx - 1, 0), std::min(cx + 1, g.cols - 1), yy,
-                           [&](std::uint32_t b0, std::uint32_t b1) {
-                             for (std::uint32_t b = b0; b < b1; ++b) {
-                               if (b == a) continue;
-                               float px, py;
-                               contact_push_a(ax, ay, ar, sx_[b], sy_[b], sr_[b], response,
-                                              ia < order_[b], px, py);
-                               cxs += px;
-                               cys += py;
-                             }
-                           });
+    pool.run_chunks(static_cast<std::size_t>(g.strips), [&](std::size_t strip) {
+      const int s = static_cast<int>(strip);
+      const StripEdges e(g, s);
+      for (int cy = 0; cy < g.rows; ++cy) {
+        for (int lx = 0; lx < e.ws; ++lx) {
+          const int cx = s * g.strip_w + lx;
+          const std::uint32_t id = e.cell(lx, cy);
+          for (std::uint32_t a = start_[id]; a < start_[id + 1]; ++a) {
+            const std::uint32_t ia = id_[a];
+            const float ax = x_[a];
+            const float ay = y_[a];
+            const float ar = r_[a];
+            float cxs = 0.0f;
+            float cys = 0.0f;
+            for (int yy = std::max(cy - 1, 0); yy <= std::min(cy + 1, g.rows - 1); ++yy) {
+              for_row_segments(g, std::max(cx - 1, 0), std::min(cx + 1, g.cols - 1), yy,
+                               [&](std::uint32_t b0, std::uint32_t b1) {
+                                 for (std::uint32_t b = b0; b < b1; ++b) {
+                                   if (b == a) continue;
+                                   float px, py;
+                                   contact_push_a(ax, ay, ar, x_[b], y_[b], r_[b], response,
+                                                  ia < id_[b], px, py);
+                                   cxs += px;
+                                   cys += py;
+                                 }
+                               });
+            }
+            jx_[a] = ax + cxs;
+            jy_[a] = ay + cys;
+          }
         }
-        jx_[a] = ax + cxs;
-        jy_[a] = ay + cys;
       }
     });
-    sx_.swap(jx_);
-    sy_.swap(jy_);
+    x_.swap(jx_);
+    y_.swap(jy_);
   }
 
   // The vector pass: one block per row of a strip. Its candidates are the strip's three
   // rows around it (contiguous in strip-major order) and the three edge cells on each side
   // in the neighbouring strips, a superset of every particle's 3x3 cells.
   void jacobi_pass_simd(const GridSpec& g, float response, ThreadPool& pool) {
-    const std::size_t n = sx_.size();
+    const std::size_t n = x_.size();
     jx_.resize(n);
     jy_.resize(n);
-    const JacobiView view{sx_.data(), sy_.data(), sr_.data(), order_.data(),
-                          jx_.data(),  jy_.data(), response};
+    const JacobiView view{x_.data(), y_.data(), r_.data(), id_.data(), jx_.data(), jy_.data(),
+                          response};
     const std::uint32_t* st = start_.data();
     pool.run_chunks(static_cast<std::size_t>(g.strips), [&](std::size_t strip) {
       const StripEdges e(g, static_cast<int>(strip));
@@ -280,15 +609,28 @@ class GridSolver final : public Solver {
         jacobi_block_avx512(view, a0, a1, spans, count);
       }
     });
-    sx_.swap(jx_);
-    sy_.swap(jy_);
+    x_.swap(jx_);
+    y_.swap(jy_);
   }
 
-  std::vector<std::uint32_t> key_, order_, start_;
-  std::vector<std::uint32_t> col_base_, col_ws_;
-  int tables_rows_ = -1;
-  int tables_strip_w_ = -1;
-  std::vector<float> sx_, sy_, sr_, jx_, jy_;
+  // The particles in cell order: world index id_[k]. [0, sorted_) are sorted by (cell,
+  // world index) with cell starts start_ for spec_; [sorted_, size) were added since.
+  std::vector<float> x_, y_, px_, py_, r_;
+  std::vector<float> ax_, ay_;  // user forces, only while some particle has one (forces_)
+  std::vector<std::uint32_t> id_, start_;
+  std::size_t sorted_ = 0;
+  bool forces_ = false;
+  bool stale_ = false;  // the world's arrays hold the state (after upload from 0)
+  GridSpec spec_{};
+  bool have_spec_ = false;
+  std::vector<std::uint32_t> col_base_, col_ws_;  // key tables of spec_
+  // The reorder's lists (kept between substeps for their capacity).
+  std::vector<std::vector<Move>> chunk_moves_;
+  std::vector<Move> moves_;
+  std::vector<std::uint32_t> removed_, ins_;
+  std::vector<Shift> shifts_;
+  std::vector<float> tmp_;
+  std::vector<float> jx_, jy_;  // Jacobi's output
 };
 
 }  // namespace

@@ -61,8 +61,9 @@ class Solver {
  public:
   virtual ~Solver() = default;
   virtual Backend backend() const = 0;
-  /// CPU backends: resolves the collisions of one substep (def.iterations passes) on
-  /// p.x / p.y. World does the integration and the boundary around it.
+  /// CPU backends that do not keep the state (naive): resolves the collisions of one
+  /// substep (def.iterations passes) on p.x / p.y. World does the integration and the
+  /// boundary around it.
   virtual void collide(ParticleArrays& p, const WorldDef& def, const GridSpec& grid,
                        ThreadPool& pool, StepStats& stats) {
     (void)p, (void)def, (void)grid, (void)pool, (void)stats;
@@ -70,7 +71,8 @@ class Solver {
   /// Heap bytes of the solver's own host buffers.
   virtual std::size_t heap_bytes() const = 0;
 
-  // ---- backends that keep the particle state themselves (the GPU ones) ---------------
+  // ---- backends that keep the particle state themselves (the GPU ones, and the CPU grid,
+  // which keeps it in cell order) ---------------------------------------------------------
   // World hands them particles with upload(), runs whole substeps with run_substeps(), and
   // asks for the state back with download() only when someone reads it.
   virtual bool owns_state() const { return false; }
@@ -81,10 +83,13 @@ class Solver {
     return {};
   }
   /// Runs `count` substeps (integrate, collide, boundary) on the solver's state; with
-  /// `profile`, times its kernel groups into stats.kernels.
+  /// `profile`, times its kernel groups into stats.kernels. `pool` runs CPU work; `host`
+  /// is the world's copy of the state (what upload() was given), which the solver may
+  /// overwrite, as download() would, but not resize.
   virtual Status run_substeps(const WorldDef& def, const GridSpec& grid, int count,
-                              bool profile, StepStats& stats) {
-    (void)def, (void)grid, (void)count, (void)profile, (void)stats;
+                              bool profile, StepStats& stats, ThreadPool& pool,
+                              ParticleArrays& host) {
+    (void)def, (void)grid, (void)count, (void)profile, (void)stats, (void)pool, (void)host;
     return {};
   }
   /// Writes the solver's state into p.x/y/px/py (original indices < the number it holds).
@@ -95,6 +100,13 @@ class Solver {
   /// Device memory held, in bytes.
   virtual std::size_t device_bytes() const { return 0; }
 };
+
+/// Whether any of particles [first, size) has a user force (ax, ay).
+inline bool any_force(const ParticleArrays& p, std::size_t first) {
+  for (std::size_t i = first; i < p.size(); ++i)
+    if (p.ax[i] != 0.0f || p.ay[i] != 0.0f) return true;
+  return false;
+}
 
 /// `reference`: the plain scalar loop instead of the vectorised block test (for tests).
 std::unique_ptr<Solver> make_naive_solver(bool reference = false);

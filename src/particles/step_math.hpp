@@ -44,6 +44,15 @@ inline SubstepParams make_substep_params(const WorldDef& d) {
   return p;
 }
 
+/// The factor that brings a displacement of squared length v2 down to vmax: vmax/|v| above
+/// it, else 1. The quotient is worked out either way and then selected (for v2 = 0 it is
+/// inf, never selected), so that a CPU loop over particles vectorises; a branch around a
+/// division or square root is not if-converted by compilers that keep FP exceptions.
+SPATIA_HD inline float speed_clamp(const SubstepParams& s, float v2) {
+  const float q = s.vmax / sqrtf(v2);
+  return v2 > s.vmax2 ? q : 1.0f;
+}
+
 /// Verlet step of one particle: damped velocity, clamped to vmax, plus gravity and its own
 /// acceleration (ax, ay). Branch-free so that the CPU loop vectorises.
 SPATIA_HD inline void integrate_one(const SubstepParams& s, float& x, float& y, float& px,
@@ -51,7 +60,7 @@ SPATIA_HD inline void integrate_one(const SubstepParams& s, float& x, float& y, 
   float vx = (x - px) * s.keep;
   float vy = (y - py) * s.keep;
   const float v2 = vx * vx + vy * vy;
-  const float k = v2 > s.vmax2 ? s.vmax / sqrtf(v2) : 1.0f;
+  const float k = speed_clamp(s, v2);
   vx *= k;
   vy *= k;
   px = x;
@@ -97,7 +106,7 @@ SPATIA_HD inline void boundary_one(const SubstepParams& s, float& x, float& y, f
   const float vx = nx - px;
   const float vy = ny - py;
   const float v2 = vx * vx + vy * vy;
-  const float k = v2 > s.vmax2 ? s.vmax / sqrtf(v2) : 1.0f;
+  const float k = speed_clamp(s, v2);
   px = nx - vx * k;
   py = ny - vy * k;
 }

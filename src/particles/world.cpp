@@ -5,9 +5,9 @@
 #include <algorithm>
 #include <cmath>
 
+#include "cpu_steps.hpp"
 #include "solver.hpp"
 #include "spatia/core/timer.hpp"
-#include "step_math.hpp"
 
 namespace spatia::particles {
 
@@ -275,51 +275,28 @@ double World::bytes_per_particle() const {
 
 Status World::step(ThreadPool& pool) {
   stats_ = StepStats{};
-  if (solver_->owns_state()) return run_on_device(def_.substeps);
+  if (solver_->owns_state()) return run_on_device(def_.substeps, pool);
   for (int s = 0; s < def_.substeps; ++s) substep_impl(pool);
   return {};
 }
 
 Status World::substep(ThreadPool& pool) {
   stats_ = StepStats{};
-  if (solver_->owns_state()) return run_on_device(1);
+  if (solver_->owns_state()) return run_on_device(1, pool);
   substep_impl(pool);
   return {};
 }
 
-Status World::run_on_device(int substeps) {
+Status World::run_on_device(int substeps, ThreadPool& pool) {
   if (on_device_ != p_.size()) {
     if (Status s = solver_->upload(p_, on_device_); !s) return s;
     on_device_ = p_.size();
   }
-  Status s = solver_->run_substeps(def_, grid_spec(def_, max_radius_), substeps, profiling_, stats_);
+  Status s = solver_->run_substeps(def_, grid_spec(def_, max_radius_), substeps, profiling_,
+                                   stats_, pool, p_);
   host_stale_ = true;
   return s;
 }
-
-namespace {
-// fn(i) for every particle, in parallel index ranges.
-template <class F>
-void each_particle(std::size_t n, ThreadPool& pool, F&& fn) {
-  pool.parallel_for(n, 8192, [&](std::size_t b, std::size_t e, std::size_t) {
-    for (std::size_t i = b; i < e; ++i) fn(i);
-  });
-}
-
-void integrate_all(ParticleArrays& p, const SubstepParams& sp, ThreadPool& pool) {
-  float *x = p.x.data(), *y = p.y.data(), *px = p.px.data(), *py = p.py.data();
-  const float *ax = p.ax.data(), *ay = p.ay.data();
-  each_particle(p.size(), pool,
-                [&](std::size_t i) { integrate_one(sp, x[i], y[i], px[i], py[i], ax[i], ay[i]); });
-}
-
-void boundary_all(ParticleArrays& p, const SubstepParams& sp, ThreadPool& pool) {
-  float *x = p.x.data(), *y = p.y.data(), *px = p.px.data(), *py = p.py.data();
-  const float* r = p.r.data();
-  each_particle(p.size(), pool,
-                [&](std::size_t i) { boundary_one(sp, x[i], y[i], px[i], py[i], r[i]); });
-}
-}  // namespace
 
 void World::substep_impl(ThreadPool& pool) {
   const SubstepParams sp = make_substep_params(def_);

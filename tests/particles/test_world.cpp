@@ -350,6 +350,118 @@ void expect_sane(const World& w, std::size_t n, const char* what) {
   EXPECT_LE(st.max_speed, w.def().max_speed * (1.0 + 1e-3)) << what;
 }
 
+// The grid keeps its particles in cell order from one substep to the next and moves only
+// those that changed cell; the reference sorts the world's arrays afresh every substep.
+// Both orders are (cell, index), so the states must be the same bits, through a pour
+// (particles appended every frame), variable radii, reads between steps, user forces, a
+// grid change, and a drop fast enough that most particles change cell every substep (the
+// fallback to a full sort).
+TEST(World, threads_grid_kept_cell_order_matches_a_full_sort_every_substep) {
+  for (int threads : {1, 3}) {
+    SCOPED_TRACE(threads);
+    ThreadPool pool(threads);
+    scenes::ParticleSceneDef sd;
+    sd.scene = scenes::ParticleScene::lattice;  // 12 rows of touching particles, settling
+    sd.n = 4000;
+    WorldDef ref_def = default_world_def();
+    ref_def.reference_kernels = true;
+    auto ref_scene = scenes::make_particle_scene(sd, ref_def);
+    auto fast_scene = scenes::make_particle_scene(sd, default_world_def());
+    ASSERT_TRUE(ref_scene.ok() && fast_scene.ok());
+    World& ref = ref_scene->world;
+    World& fast = fast_scene->world;
+    struct Counts {
+      std::size_t moved = 0, sorts = 0;
+    };
+    auto run = [&](int frames, ThreadPool* with = nullptr) {
+      Counts c;
+      for (int f = 0; f < frames; ++f) {
+        EXPECT_TRUE(fast.step(with ? *with : pool).ok());
+        EXPECT_TRUE(ref.step(pool).ok());
+        c.moved += fast.last_step_stats().grid_moved;
+        c.sorts += fast.last_step_stats().grid_sorts;
+      }
+      return c;
+    };
+    auto same_state = [&](const char* what) {
+      const ParticleArrays& a = fast.particles();
+      const ParticleArrays& b = ref.particles();
+      ASSERT_EQ(a.size(), b.size()) << what;
+      for (std::size_t i = 0; i < a.size(); ++i) {
+        if (a.x[i] != b.x[i] || a.y[i] != b.y[i] || a.px[i] != b.px[i] || a.py[i] != b.py[i]) {
+          ADD_FAILURE() << what << ": particle " << i << " differs";
+          return;
+        }
+      }
+    };
+    const Counts settle = run(40);
+    same_state("settling");
+    ThreadPool other(threads == 1 ? 2 : 1);  // the thread count changed while running
+    run(5, &other);
+    same_state("other pool");
+    EXPECT_GT(settle.moved, 100u);  // the kept order is used, and particles do change cell
+    EXPECT_LT(settle.sorts, 40u * 8u / 4u);
+
+    // A pour on top: particles of other radii appended every frame, reads between steps.
+    Rng rng(7 + static_cast<std::uint64_t>(threads));
+    Counts pour;
+    for (int f = 0; f < 60; ++f) {
+      for (int k = 0; k < 6; ++k) {
+        const float x = static_cast<float>(rng.uniform(-0.9, 0.9));
+        const float y = static_cast<float>(rng.uniform(-0.8, -0.7));
+        const float r = static_cast<float>(rng.uniform(0.0015, 0.003));
+        const Vec2 v{static_cast<float>(rng.uniform(-0.2, 0.2)), -0.3f};
+        ASSERT_TRUE(fast.add({x, y}, r, v).ok());
+        ASSERT_TRUE(ref.add({x, y}, r, v).ok());
+      }
+      const Counts c = run(1);
+      pour.moved += c.moved;
+      pour.sorts += c.sorts;
+      if (f % 20 == 10) same_state("pouring");
+    }
+    same_state("poured");
+    EXPECT_GT(pour.moved, 360u);  // at least the added ones went in through the reorder
+    EXPECT_LT(pour.sorts, 10u);
+
+    for (World* w : {&fast, &ref}) {
+      ParticleArrays& p = w->particles_mut();
+      for (std::size_t i = 0; i < p.size(); i += 7) p.ax[i] = i % 2 ? 0.8f : -0.8f;
+    }
+    const Counts forces = run(30);
+    same_state("user forces");
+    EXPECT_GE(forces.sorts, 1u);  // the world handed over its arrays again
+    EXPECT_GT(forces.moved, 0u);
+
+    // Coarse cells, dozens of particles each: several particles enter one cell in the same
+    // substep, and their order there is by world index.
+    ASSERT_TRUE(fast.set_grid(40, 30).ok());
+    ASSERT_TRUE(ref.set_grid(40, 30).ok());
+    const Counts regrid = run(15);
+    same_state("new grid");
+    EXPECT_GE(regrid.sorts, 1u);
+    EXPECT_GT(regrid.moved, 0u);
+    for (int k = 0; k < 40; ++k) {  // a clump added at once, into one or two cells
+      const float x = 0.31f + 0.003f * static_cast<float>(k % 8);  // overlapping
+      const float y = 0.5f + 0.003f * static_cast<float>(k / 8);
+      ASSERT_TRUE(fast.add({x, y}, 0.0019f).ok());
+      ASSERT_TRUE(ref.add({x, y}, 0.0019f).ok());
+    }
+    const Counts clump = run(10);
+    same_state("clump");
+    EXPECT_GT(clump.moved, 40u);
+    EXPECT_EQ(clump.sorts, 0u);
+
+    for (World* w : {&fast, &ref}) {  // everything thrown up at 1.5 cells a substep
+      ParticleArrays& p = w->particles_mut();
+      for (std::size_t i = 0; i < p.size(); ++i) p.py[i] = p.y[i] - 0.03f;
+    }
+    const Counts throw_up = run(2);
+    same_state("thrown");
+    EXPECT_GT(throw_up.sorts, 8u);  // more than one in 16 changed cell: full sorts
+    expect_sane(fast, 4400, "kept order");
+  }
+}
+
 TEST(World, poured_pile_settles_with_small_overlap) {
   scenes::ParticleSceneDef sd;
   sd.n = 5000;

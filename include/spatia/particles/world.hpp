@@ -108,6 +108,11 @@ struct StepStats {
   /// grid-gpu-slots: the most particles that found their cell full in one substep of the
   /// step (they skipped that substep's collisions; none is ever removed). 0 elsewhere.
   std::size_t grid_overflow = 0;
+  /// grid (CPU): particles that changed cell and were moved in the kept cell order, and
+  /// full sorts of the cell order (the first step, a changed grid or particle set, more
+  /// than one particle in 16 changing cell in a substep, reference kernels), over the step.
+  std::size_t grid_moved = 0;
+  std::size_t grid_sorts = 0;
   static constexpr int kMaxKernels = 8;
   KernelStat kernels[kMaxKernels]{};
   int kernel_count = 0;
@@ -151,13 +156,16 @@ class World {
   Status set_params(const WorldDef& def);
 
   const WorldDef& def() const { return def_; }
-  /// The particle state. With a GPU backend this copies it back from the device first
-  /// when it has changed there (see sync()).
+  /// The particle state. With a GPU backend or the CPU grid (which keep the state
+  /// themselves, in their own order) this copies it back first when it has changed there
+  /// (see sync()).
   const ParticleArrays& particles() const;
   /// Mutable access for user forces (ax/ay) and tools; sizes must not be changed. With a
-  /// GPU backend the whole state is sent to the device again before the next step.
+  /// GPU backend or the CPU grid the whole state is handed to it again before the next
+  /// step.
   ParticleArrays& particles_mut();
-  /// Copies a GPU backend's state back to particles() now; a no-op for CPU backends.
+  /// Copies the state of a backend that keeps it (GPU, CPU grid) back to particles() now;
+  /// a no-op for the naive CPU backend.
   Status sync() const;
   /// GPU backends: time each kernel group of a step (StepStats::kernels). Costs a
   /// synchronisation per kernel; off by default.
@@ -186,16 +194,17 @@ class World {
  private:
   World();
   void substep_impl(ThreadPool& pool);
-  Status run_on_device(int substeps);
+  Status run_on_device(int substeps, ThreadPool& pool);
 
   WorldDef def_;
-  // mutable: particles() const may refresh it from a GPU backend's device state.
+  // mutable: particles() const may refresh it from the solver's state.
   mutable ParticleArrays p_;
   float max_radius_ = 0.0f;
   std::unique_ptr<Solver> solver_;
   StepStats stats_;
-  // GPU backends: particles [0, on_device_) are on the device, and when host_stale_ the
-  // device holds a newer state of them than p_ (later ones are only in p_, just added).
+  // Backends that keep the state (GPU, CPU grid): particles [0, on_device_) are on the
+  // device (in the solver), and when host_stale_ it holds a newer state of them than p_
+  // (later ones are only in p_, just added).
   std::size_t on_device_ = 0;
   mutable bool host_stale_ = false;
   bool profiling_ = false;

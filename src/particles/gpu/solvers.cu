@@ -610,12 +610,6 @@ class Profiler {
   std::vector<double> bytes_;
 };
 
-bool any_force(const ParticleArrays& p, std::size_t first) {
-  for (std::size_t i = first; i < p.size(); ++i)
-    if (p.ax[i] != 0.0f || p.ay[i] != 0.0f) return true;
-  return false;
-}
-
 // Common parts of the three backends: state in device memory, upload/download.
 class GpuSolverBase : public Solver {
  public:
@@ -713,7 +707,7 @@ class NaiveGpu final : public GpuSolverBase {
   Backend backend() const override { return Backend::naive_gpu; }
 
   Status run_substeps(const WorldDef& def, const GridSpec&, int count, bool profile,
-                      StepStats& st) override {
+                      StepStats& st, ThreadPool&, ParticleArrays&) override {
     if (n_ == 0) return {};
     Stopwatch sw;
     const SubstepParams sp = make_substep_params(def);
@@ -788,7 +782,7 @@ class SlotsGpu final : public GpuSolverBase {
   Backend backend() const override { return Backend::grid_gpu_slots; }
 
   Status run_substeps(const WorldDef& def, const GridSpec& grid, int count, bool profile,
-                      StepStats& st) override {
+                      StepStats& st, ThreadPool&, ParticleArrays&) override {
     if (n_ == 0) return {};
     Stopwatch sw;
     const SubstepParams sp = make_substep_params(def);
@@ -887,7 +881,7 @@ class GridGpu final : public GpuSolverBase {
   }
 
   Status run_substeps(const WorldDef& def, const GridSpec& grid, int count, bool profile,
-                      StepStats& st) override {
+                      StepStats& st, ThreadPool&, ParticleArrays&) override {
     if (n_ == 0) return {};
     Stopwatch sw;
     const SubstepParams sp = make_substep_params(def);
