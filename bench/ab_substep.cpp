@@ -1,10 +1,15 @@
-// ab_substep — times the grid backend's vector kernels against their scalar references on
-// one state, substep by substep in alternation, for machines whose speed drifts from minute
-// to minute (where timing one build and then the other measures the drift). Both worlds
-// start from the same scene after its settling frames (emitters included) and stay bitwise
-// equal (checked at the end), so every pair of substeps does the same work.
+// ab_substep — times the grid backend's fast paths against their references on one state,
+// substep by substep in alternation, for machines whose speed drifts from minute to minute
+// (where timing one build and then the other measures the drift). Both worlds start from
+// the same scene after its settling frames (emitters included) and stay bitwise equal
+// (checked at the end), so every pair of substeps does the same work.
+//   kernels  the default world against --reference-kernels (the scalar passes, and a full
+//            sort of the cell order every substep)
+//   order    the default world against one that is handed its particles again before every
+//            substep (particles_mut), so that it sorts them afresh each time: the kept cell
+//            order against a full sort, both with the vector passes
 //
-//   ab_substep [n=100000] [settle_frames=60] [pairs=200] [threads=1] [scene=lattice]
+//   ab_substep [n=100000] [settle_frames=60] [pairs=200] [threads=1] [scene=lattice] [kernels|order]
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -31,10 +36,14 @@ int main(int argc, char** argv) {
   auto arg = [&](int i, long fallback) { return argc > i ? std::atol(argv[i]) : fallback; };
   const long n = arg(1, 100000), settle = arg(2, 60), pairs = arg(3, 200), threads = arg(4, 1);
   const std::string scene_name = argc > 5 ? argv[5] : "lattice";
-  if (n <= 0 || settle < 0 || pairs <= 0 || threads <= 0) {
-    std::fprintf(stderr, "usage: ab_substep [n>0] [settle_frames>=0] [pairs>0] [threads>0] [scene]\n");
+  const std::string mode = argc > 6 ? argv[6] : "kernels";
+  if (n <= 0 || settle < 0 || pairs <= 0 || threads <= 0 || (mode != "kernels" && mode != "order")) {
+    std::fprintf(stderr,
+                 "usage: ab_substep [n>0] [settle_frames>=0] [pairs>0] [threads>0] [scene] "
+                 "[kernels|order]\n");
     return 2;
   }
+  const bool order = mode == "order";
   scenes::ParticleSceneDef sd;
   auto scene = scenes::parse_particle_scene(scene_name);
   if (!scene.ok()) {
@@ -56,7 +65,7 @@ int main(int argc, char** argv) {
     return std::move(st).value();
   };
   auto fast = make(false);
-  auto ref = make(true);
+  auto ref = make(!order);
   std::vector<double> t_fast, t_ref;
   using clock = std::chrono::steady_clock;
   for (long k = 0; k < pairs; ++k) {
@@ -64,6 +73,7 @@ int main(int argc, char** argv) {
       const bool first_fast = (k % 2 == 0) == (which == 0);  // alternate who goes first
       auto& w = first_fast ? fast.world : ref.world;
       const auto t0 = clock::now();
+      if (order && !first_fast) (void)w.particles_mut();  // timed: a full sort's share
       (void)w.substep(pool);
       const double ms = std::chrono::duration<double, std::milli>(clock::now() - t0).count();
       (first_fast ? t_fast : t_ref).push_back(ms);
@@ -73,11 +83,11 @@ int main(int argc, char** argv) {
   const auto& b = ref.world.particles();
   const bool same = std::memcmp(a.x.data(), b.x.data(), a.x.size() * sizeof(float)) == 0 &&
                     std::memcmp(a.y.data(), b.y.data(), a.y.size() * sizeof(float)) == 0;
-  std::printf("scene %s, n %ld, %ld settling frames, %ld substep pairs, %ld threads\n",
-              scene_name.c_str(), n, settle, pairs, threads);
-  std::printf("vector:    min %.3f  median %.3f ms a substep\n",
+  std::printf("scene %s, n %ld, %ld settling frames, %ld substep pairs, %ld threads, %s\n",
+              scene_name.c_str(), n, settle, pairs, threads, mode.c_str());
+  std::printf("%s min %.3f  median %.3f ms a substep\n", order ? "kept order:" : "vector:    ",
               *std::min_element(t_fast.begin(), t_fast.end()), median(t_fast));
-  std::printf("reference: min %.3f  median %.3f ms a substep\n",
+  std::printf("%s min %.3f  median %.3f ms a substep\n", order ? "full sort: " : "reference: ",
               *std::min_element(t_ref.begin(), t_ref.end()), median(t_ref));
   std::printf("states bitwise equal: %s\n", same ? "yes" : "NO");
   return same ? 0 : 1;

@@ -91,9 +91,10 @@ bool same_grid(const GridSpec& a, const GridSpec& b) {
 // A particle that left its cell in the last integration (or was added since): where it
 // sits in cell order, and the cell it goes to.
 struct Move {
-  std::uint32_t key;  // new cell
-  std::uint32_t id;   // world index
-  std::uint32_t pos;  // position in cell order before the reorder
+  std::uint32_t key;   // new cell
+  std::uint32_t id;    // world index
+  std::uint32_t pos;   // position in cell order before the reorder
+  std::uint32_t from;  // the cell it was in (the cell count for one added since)
 };
 
 // A run of particles that stay, moved from src to dst by the reorder.
@@ -176,7 +177,7 @@ class GridSolver final : public Solver {
     std::size_t b = 0;
     for (const auto* v : {&x_, &y_, &px_, &py_, &r_, &ax_, &ay_, &jx_, &jy_, &tmp_})
       b += v->capacity() * sizeof(float);
-    for (const auto* v : {&id_, &start_, &removed_, &ins_, &col_base_, &col_ws_})
+    for (const auto* v : {&id_, &start_, &removed_, &removed_from_, &ins_, &col_base_, &col_ws_})
       b += v->capacity() * sizeof(std::uint32_t);
     b += moves_.capacity() * sizeof(Move) + shifts_.capacity() * sizeof(Shift);
     for (const auto& c : chunk_moves_) b += c.capacity() * sizeof(Move);
@@ -330,7 +331,8 @@ class GridSolver final : public Solver {
     // along: no branch per particle on how many cells are empty), then compare.
     constexpr std::size_t kBlock = 1024;
     std::uint32_t keys[kBlock];
-    std::uint32_t starts_at[kBlock];
+    std::uint32_t owner[kBlock];  // the last cell that starts at each position, else 0
+    const auto no_cell = static_cast<std::uint32_t>(start_.size() - 1);
     for (std::size_t b0 = b; b0 < e; b0 += kBlock) {
       const std::size_t e0 = std::min(e, b0 + kBlock);
       const std::size_t len = e0 - b0;
@@ -341,20 +343,25 @@ class GridSolver final : public Solver {
       }
       const std::size_t in_order = b0 < sorted ? std::min(e0, sorted) - b0 : 0;
       if (in_order > 0) {
-        std::fill(starts_at, starts_at + in_order, 0u);
+        // Stores only (empty cells share a start: the last one written is the cell there),
+        // then a running maximum: the cell of position k is the last that starts at or
+        // before it.
+        std::fill(owner, owner + in_order, 0u);
         const std::size_t end = b0 + in_order;
-        for (; st[next] < end; ++next) ++starts_at[st[next] - b0];
+        for (; st[next] < end; ++next) owner[st[next] - b0] = next;
       }
       for (std::size_t j = 0; j < len; ++j) {
+        std::uint32_t from = no_cell;
         if (j < in_order) {
-          cell += starts_at[j];
+          cell = std::max(cell, owner[j]);
           if (keys[j] == cell) continue;
+          from = cell;
         }
         if (mv.size() == limit) {
           fits = false;
           continue;
         }
-        mv.push_back(Move{keys[j], ids[b0 + j], static_cast<std::uint32_t>(b0 + j)});
+        mv.push_back(Move{keys[j], ids[b0 + j], static_cast<std::uint32_t>(b0 + j), from});
       }
     }
     return fits;
@@ -376,8 +383,10 @@ class GridSolver final : public Solver {
     }
     // Old positions, ascending (the lists come in position order); mark them in id_.
     removed_.resize(m);
+    removed_from_.resize(m);
     for (std::size_t t = 0; t < m; ++t) {
       removed_[t] = moves_[t].pos;
+      removed_from_[t] = moves_[t].from;
       id_[moves_[t].pos] |= kListed;
     }
     std::sort(moves_.begin(), moves_.end(), [](const Move& a, const Move& b) {
@@ -432,23 +441,28 @@ class GridSolver final : public Solver {
       move_runs(d);
       for (std::size_t u = 0; u < m; ++u) d[ins_[u] + u] = saved[u];
     });
-    // New cell starts: the staying particles before the cell's old start, plus the
-    // listed particles of earlier cells.
-    const std::size_t cells = start_.size() - 1;
-    pool.parallel_for(cells + 1, 16384, [&](std::size_t b, std::size_t e, std::size_t) {
-      std::size_t rr = static_cast<std::size_t>(
-          std::lower_bound(removed_.begin(), removed_.end(), start_[b]) - removed_.begin());
-      std::size_t tt = static_cast<std::size_t>(
-          std::lower_bound(moves_.begin(), moves_.end(), static_cast<std::uint32_t>(b),
-                           [](const Move& mv, std::uint32_t key) { return mv.key < key; }) -
-          moves_.begin());
-      for (std::size_t c = b; c < e; ++c) {  // each part reads and writes its own cells
-        const std::uint32_t s = start_[c];
-        while (rr < m && removed_[rr] < s) ++rr;
-        while (tt < m && moves_[tt].key < c) ++tt;
-        start_[c] = static_cast<std::uint32_t>(s - rr + tt);
+    // New cell starts: start[c] - (listed particles that were in cells before c) +
+    // (listed particles going to cells before c). The difference changes only at the
+    // listed particles' old and new cells, and is zero over most of the grid, which is
+    // skipped.
+    const auto cells = static_cast<std::uint32_t>(start_.size() - 1);
+    std::uint32_t* st = start_.data();
+    std::size_t rr = 0, tt = 0;
+    std::int64_t delta = 0;
+    std::uint32_t c = 0;
+    while (c <= cells) {
+      // Next cell where delta changes: one past a listed particle's old or new cell.
+      std::uint64_t e = std::uint64_t{cells} + 1;
+      if (rr < m) e = std::min<std::uint64_t>(e, std::uint64_t{removed_from_[rr]} + 1);
+      if (tt < m) e = std::min<std::uint64_t>(e, std::uint64_t{moves_[tt].key} + 1);
+      if (delta != 0) {
+        for (std::uint32_t q = c; q < e; ++q) st[q] = static_cast<std::uint32_t>(st[q] + delta);
       }
-    });
+      if (e > cells) break;
+      c = static_cast<std::uint32_t>(e);
+      while (rr < m && removed_from_[rr] + 1 == c) --delta, ++rr;
+      while (tt < m && moves_[tt].key + 1 == c) ++delta, ++tt;
+    }
     sorted_ = n;
     return m;
   }
@@ -627,7 +641,7 @@ class GridSolver final : public Solver {
   // The reorder's lists (kept between substeps for their capacity).
   std::vector<std::vector<Move>> chunk_moves_;
   std::vector<Move> moves_;
-  std::vector<std::uint32_t> removed_, ins_;
+  std::vector<std::uint32_t> removed_, removed_from_, ins_;
   std::vector<Shift> shifts_;
   std::vector<float> tmp_;
   std::vector<float> jx_, jy_;  // Jacobi's output
