@@ -130,6 +130,15 @@ class GridSolver final : public Solver {
       ay_.assign(held, 0.0f);
       forces_ = true;
     }
+    if (x_.capacity() < p.size()) {  // grow by an eighth: appends come a few at a time
+      const std::size_t cap = std::max(p.size(), x_.capacity() + x_.capacity() / 8);
+      for (auto* v : {&x_, &y_, &px_, &py_, &r_}) v->reserve(cap);
+      id_.reserve(cap);
+      if (forces_) {
+        ax_.reserve(cap);
+        ay_.reserve(cap);
+      }
+    }
     for (std::size_t i = first; i < p.size(); ++i) {  // listed as moves by the next substep
       x_.push_back(p.x[i]);
       y_.push_back(p.y[i]);
@@ -395,13 +404,15 @@ class GridSolver final : public Solver {
     // Where each one goes among the particles that stay (their order, with the listed
     // ones left out): after the staying particles of earlier cells and those of its own
     // cell with a smaller world index.
+    // The listed particles before the cell's old start are those from earlier cells
+    // (removed_from_ ascending, like the keys: one merge).
     ins_.resize(m);
-    for (std::size_t t = 0; t < m; ++t) {
-      const std::uint32_t s0 = start_[moves_[t].key];
-      const std::uint32_t s1 = start_[moves_[t].key + 1];
-      std::uint32_t at = s0 - static_cast<std::uint32_t>(
-                                  std::lower_bound(removed_.begin(), removed_.end(), s0) -
-                                  removed_.begin());
+    for (std::size_t t = 0, r = 0; t < m; ++t) {
+      const std::uint32_t key = moves_[t].key;
+      while (r < m && removed_from_[r] < key) ++r;
+      const std::uint32_t s0 = start_[key];
+      const std::uint32_t s1 = start_[key + 1];
+      auto at = static_cast<std::uint32_t>(s0 - r);
       for (std::uint32_t j = s0; j < s1; ++j) at += id_[j] < moves_[t].id;  // listed: >= kListed
       ins_[t] = at;
     }
