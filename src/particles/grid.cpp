@@ -102,6 +102,14 @@ struct Shift {
   std::uint32_t src, dst, len;
 };
 
+// Resizes v to n, growing its capacity to n exactly (not doubling): the reorder's lists
+// are bounded by the fallback threshold, and count in the bytes a particle.
+template <class T>
+void resize_exact(std::vector<T>& v, std::size_t n) {
+  if (v.capacity() < n) v.reserve(n);
+  v.resize(n);
+}
+
 // Marks a listed particle's id while the reorder looks for insertion places.
 constexpr std::uint32_t kListed = 0x80000000u;
 
@@ -189,7 +197,7 @@ class GridSolver final : public Solver {
     for (const auto* v : {&id_, &start_, &removed_, &removed_from_, &ins_, &col_base_, &col_ws_})
       b += v->capacity() * sizeof(std::uint32_t);
     b += moves_.capacity() * sizeof(Move) + shifts_.capacity() * sizeof(Shift);
-    for (const auto& c : chunk_moves_) b += c.capacity() * sizeof(Move);
+    b += (listed_.capacity() + slice_.capacity()) * sizeof(std::size_t);
     return b;
   }
 
@@ -298,24 +306,40 @@ class GridSolver final : public Solver {
   }
 
   // ---- the fast path: integrate, list the particles that changed cell, reorder ----------
-  // Returns true when more than one particle in 16 must move (then a full sort is cheaper).
+  // Returns true when more than one particle in 16 must move: a full sort then, which
+  // needs no lists (the reorder's lists take about 55 bytes a listed particle, so this
+  // bounds them at ~3.5 bytes a particle).
   bool integrate_and_list_moves(const SubstepParams& sp, ThreadPool& pool) {
     const std::size_t n = x_.size();
-    chunk_moves_.resize(static_cast<std::size_t>(pool.size()));
-    for (auto& c : chunk_moves_) c.clear();  // parallel_for may use fewer parts than threads
-    std::vector<char> over(chunk_moves_.size(), 0);
+    const auto parts = static_cast<std::size_t>(pool.size());
+    // Each part lists into its own slice of moves_: part [b, e) holds at most (e-b)/16 + 16
+    // and starts at b/16 + 16 c, so the slices never overlap.
+    const std::size_t cap = n / 16 + 16 * (parts + 1);
+    if (moves_.size() < cap) resize_exact(moves_, cap);
+    listed_.assign(parts, 0);
+    slice_.assign(parts, 0);
+    std::vector<char> over(parts, 0);
     pool.parallel_for(n, 1024, [&](std::size_t b, std::size_t e, std::size_t c) {
-      over[c] = list_moves(sp, b, e, chunk_moves_[c]) ? 0 : 1;
+      slice_[c] = b / 16 + 16 * c;
+      over[c] = list_moves(sp, b, e, moves_.data() + slice_[c], listed_[c]) ? 0 : 1;
     });
     for (char o : over)
       if (o) return true;
+    // The slices one after another, in position order.
+    listed_count_ = 0;
+    for (std::size_t c = 0; c < parts; ++c) {
+      if (listed_[c] == 0) continue;
+      std::memmove(moves_.data() + listed_count_, moves_.data() + slice_[c], listed_[c] * sizeof(Move));
+      listed_count_ += listed_[c];
+    }
     return false;
   }
 
   // Sorted particles [b, e): integrated, and those whose cell changed listed in mv (false
   // when there are too many, more than one in 16).
-  bool list_moves(const SubstepParams& sp, std::size_t b, std::size_t e, std::vector<Move>& mv) {
-    mv.clear();
+  bool list_moves(const SubstepParams& sp, std::size_t b, std::size_t e, Move* mv,
+                  std::size_t& count) {
+    count = 0;
     const std::size_t limit = (e - b) / 16 + 16;
     float *x = x_.data(), *y = y_.data(), *px = px_.data(), *py = py_.data();
     const float* ax = forces_ ? ax_.data() : nullptr;
@@ -366,11 +390,11 @@ class GridSolver final : public Solver {
           if (keys[j] == cell) continue;
           from = cell;
         }
-        if (mv.size() == limit) {
+        if (count == limit) {
           fits = false;
           continue;
         }
-        mv.push_back(Move{keys[j], ids[b0 + j], static_cast<std::uint32_t>(b0 + j), from});
+        mv[count++] = Move{keys[j], ids[b0 + j], static_cast<std::uint32_t>(b0 + j), from};
       }
     }
     return fits;
@@ -382,23 +406,22 @@ class GridSolver final : public Solver {
   // nearby cell.
   // Returns how many were moved.
   std::size_t reorder(ThreadPool& pool) {
-    moves_.clear();
-    for (const auto& c : chunk_moves_) moves_.insert(moves_.end(), c.begin(), c.end());
-    const std::size_t m = moves_.size();
+    const std::size_t m = listed_count_;
     const std::size_t n = x_.size();
     if (m == 0) {
       sorted_ = n;
       return 0;
     }
     // Old positions, ascending (the lists come in position order); mark them in id_.
-    removed_.resize(m);
-    removed_from_.resize(m);
+    resize_exact(removed_, m);
+    resize_exact(removed_from_, m);
     for (std::size_t t = 0; t < m; ++t) {
       removed_[t] = moves_[t].pos;
       removed_from_[t] = moves_[t].from;
       id_[moves_[t].pos] |= kListed;
     }
-    std::sort(moves_.begin(), moves_.end(), [](const Move& a, const Move& b) {
+    const auto listed = moves_.begin() + static_cast<std::ptrdiff_t>(m);
+    std::sort(moves_.begin(), listed, [](const Move& a, const Move& b) {
       return a.key != b.key ? a.key < b.key : a.id < b.id;
     });
     // Where each one goes among the particles that stay (their order, with the listed
@@ -406,7 +429,7 @@ class GridSolver final : public Solver {
     // cell with a smaller world index.
     // The listed particles before the cell's old start are those from earlier cells
     // (removed_from_ ascending, like the keys: one merge).
-    ins_.resize(m);
+    resize_exact(ins_, m);
     for (std::size_t t = 0, r = 0; t < m; ++t) {
       const std::uint32_t key = moves_[t].key;
       while (r < m && removed_from_[r] < key) ++r;
@@ -420,6 +443,7 @@ class GridSolver final : public Solver {
     // c among them is at c + (listed particles before it) and goes to c + (insertions at
     // or before c).
     shifts_.clear();
+    if (shifts_.capacity() < 2 * m + 1) shifts_.reserve(2 * m + 1);  // one a listed particle's either side
     const std::size_t kept = n - m;
     std::size_t r = 0, t = 0;
     for (std::size_t c = 0; c < kept;) {
@@ -436,22 +460,27 @@ class GridSolver final : public Solver {
     }
     // Each array on its own: the listed values saved, runs moving right from the right
     // end, runs moving left from the left end (neither overwrites a run not yet moved;
-    // places are a permutation), then the listed values at their new places.
+    // places are a permutation), then the listed values at their new places. As many
+    // float arrays at once as there are threads (one saved copy each), id_ beside them.
     std::vector<float>* floats[] = {&x_, &y_, &px_, &py_, &r_, &ax_, &ay_};
-    const std::size_t arrays = forces_ ? 8 : 6;  // the floats, then id_
-    tmp_.resize(m * (arrays - 1));
-    pool.run_chunks(arrays, [&](std::size_t a) {
-      if (a == arrays - 1) {
-        move_runs(id_.data());
-        for (std::size_t u = 0; u < m; ++u) id_[ins_[u] + u] = moves_[u].id;
-        return;
-      }
-      float* d = floats[a]->data();
-      float* saved = tmp_.data() + m * a;
-      for (std::size_t u = 0; u < m; ++u) saved[u] = d[moves_[u].pos];
-      move_runs(d);
-      for (std::size_t u = 0; u < m; ++u) d[ins_[u] + u] = saved[u];
-    });
+    const std::size_t n_floats = forces_ ? 7 : 5;
+    const std::size_t slots = std::min<std::size_t>(static_cast<std::size_t>(pool.size()), n_floats);
+    resize_exact(tmp_, m * slots);
+    for (std::size_t first = 0; first < n_floats; first += slots) {
+      const std::size_t count = std::min(slots, n_floats - first);
+      pool.run_chunks(count + (first == 0 ? 1 : 0), [&](std::size_t c) {
+        if (c == count) {
+          move_runs(id_.data());
+          for (std::size_t u = 0; u < m; ++u) id_[ins_[u] + u] = moves_[u].id;
+          return;
+        }
+        float* d = floats[first + c]->data();
+        float* saved = tmp_.data() + m * c;
+        for (std::size_t u = 0; u < m; ++u) saved[u] = d[moves_[u].pos];
+        move_runs(d);
+        for (std::size_t u = 0; u < m; ++u) d[ins_[u] + u] = saved[u];
+      });
+    }
     // New cell starts: start[c] - (listed particles that were in cells before c) +
     // (listed particles going to cells before c). The difference changes only at the
     // listed particles' old and new cells, and is zero over most of the grid, which is
@@ -650,7 +679,8 @@ class GridSolver final : public Solver {
   bool have_spec_ = false;
   std::vector<std::uint32_t> col_base_, col_ws_;  // key tables of spec_
   // The reorder's lists (kept between substeps for their capacity).
-  std::vector<std::vector<Move>> chunk_moves_;
+  std::vector<std::size_t> listed_, slice_;  // per part: how many it listed, where
+  std::size_t listed_count_ = 0;
   std::vector<Move> moves_;
   std::vector<std::uint32_t> removed_, removed_from_, ins_;
   std::vector<Shift> shifts_;
