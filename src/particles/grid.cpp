@@ -11,7 +11,7 @@
 //   integrate  Verlet on the sorted arrays; each particle's new cell is checked against the
 //              cell it sits in, and the few that left it are listed            (parallel)
 //   reorder    the listed particles are taken out and put back at their new cells' places,
-//              moving only the runs of particles between them (memmove)      (per array)
+//              moving only the runs of particles between them                (per array)
 //   resolve    Gauss-Seidel (default) or Jacobi passes over the sorted arrays
 //   boundary   clamp into the container, speed limit                          (parallel)
 //
@@ -197,7 +197,7 @@ class GridSolver final : public Solver {
     for (const auto* v : {&id_, &start_, &removed_, &removed_from_, &ins_, &col_base_, &col_ws_})
       b += v->capacity() * sizeof(std::uint32_t);
     b += moves_.capacity() * sizeof(Move) + shifts_.capacity() * sizeof(Shift);
-    b += (listed_.capacity() + slice_.capacity()) * sizeof(std::size_t);
+    b += (listed_.capacity() + slice_.capacity()) * sizeof(std::size_t) + over_.capacity();
     return b;
   }
 
@@ -261,9 +261,14 @@ class GridSolver final : public Solver {
     spec_ = g;
     have_spec_ = true;
   }
+  // Cell id of (x, y) in grid g with its tables (col_base_, col_ws_ of g).
+  static std::uint32_t cell_key(const GridSpec& g, const std::uint32_t* col_base,
+                                const std::uint32_t* col_ws, float x, float y) {
+    const auto cx = static_cast<std::size_t>(g.col_of(x));
+    return col_base[cx] + static_cast<std::uint32_t>(g.row_of(y)) * col_ws[cx];
+  }
   std::uint32_t key_of(float x, float y) const {
-    const auto cx = static_cast<std::size_t>(spec_.col_of(x));
-    return col_base_[cx] + static_cast<std::uint32_t>(spec_.row_of(y)) * col_ws_[cx];
+    return cell_key(spec_, col_base_.data(), col_ws_.data(), x, y);
   }
 
   // ---- the full sort (reference, and fallback) ----------------------------------------
@@ -318,12 +323,12 @@ class GridSolver final : public Solver {
     if (moves_.size() < cap) resize_exact(moves_, cap);
     listed_.assign(parts, 0);
     slice_.assign(parts, 0);
-    std::vector<char> over(parts, 0);
+    over_.assign(parts, 0);
     pool.parallel_for(n, 1024, [&](std::size_t b, std::size_t e, std::size_t c) {
       slice_[c] = b / 16 + 16 * c;
-      over[c] = list_moves(sp, b, e, moves_.data() + slice_[c], listed_[c]) ? 0 : 1;
+      over_[c] = list_moves(sp, b, e, moves_.data() + slice_[c], listed_[c]) ? 0 : 1;
     });
-    for (char o : over)
+    for (char o : over_)
       if (o) return true;
     // The slices one after another, in position order.
     listed_count_ = 0;
@@ -359,9 +364,9 @@ class GridSolver final : public Solver {
     }
     std::uint32_t next = cell + 1;  // the first cell whose start is not yet counted
     bool fits = true;
-    // A block at a time: integrate it, work out its particles' cells (keys), and the cell
-    // each sits in (from the cell starts inside the block, a count per position summed
-    // along: no branch per particle on how many cells are empty), then compare.
+    // A block at a time: integrate it, work out its particles' cells (keys) and the cell
+    // each sits in (from the cell starts inside the block: no branch per particle on how
+    // many cells are empty), then compare.
     constexpr std::size_t kBlock = 1024;
     std::uint32_t keys[kBlock];
     std::uint32_t owner[kBlock];  // the last cell that starts at each position, else 0
@@ -370,10 +375,7 @@ class GridSolver final : public Solver {
       const std::size_t e0 = std::min(e, b0 + kBlock);
       const std::size_t len = e0 - b0;
       integrate_range(sp, b0, e0, x, y, px, py, ax, ay);
-      for (std::size_t j = 0; j < len; ++j) {
-        const auto cx = static_cast<std::size_t>(g.col_of(x[b0 + j]));
-        keys[j] = cb[cx] + static_cast<std::uint32_t>(g.row_of(y[b0 + j])) * cw[cx];
-      }
+      for (std::size_t j = 0; j < len; ++j) keys[j] = cell_key(g, cb, cw, x[b0 + j], y[b0 + j]);
       const std::size_t in_order = b0 < sorted ? std::min(e0, sorted) - b0 : 0;
       if (in_order > 0) {
         // Stores only (empty cells share a start: the last one written is the cell there),
@@ -426,9 +428,8 @@ class GridSolver final : public Solver {
     });
     // Where each one goes among the particles that stay (their order, with the listed
     // ones left out): after the staying particles of earlier cells and those of its own
-    // cell with a smaller world index.
-    // The listed particles before the cell's old start are those from earlier cells
-    // (removed_from_ ascending, like the keys: one merge).
+    // cell with a smaller world index. The listed particles before a cell's old start are
+    // those from earlier cells (removed_from_ ascending, like the keys: one merge).
     resize_exact(ins_, m);
     for (std::size_t t = 0, r = 0; t < m; ++t) {
       const std::uint32_t key = moves_[t].key;
@@ -680,6 +681,7 @@ class GridSolver final : public Solver {
   std::vector<std::uint32_t> col_base_, col_ws_;  // key tables of spec_
   // The reorder's lists (kept between substeps for their capacity).
   std::vector<std::size_t> listed_, slice_;  // per part: how many it listed, where
+  std::vector<char> over_;                    // per part: it had more than it may list
   std::size_t listed_count_ = 0;
   std::vector<Move> moves_;
   std::vector<std::uint32_t> removed_, removed_from_, ins_;

@@ -33,13 +33,6 @@ struct GridSpec {
     const int s = cx / strip_w;
     return strip_base(s) + static_cast<std::uint32_t>(cy * strip_width(s) + (cx - s * strip_w));
   }
-  void cell_coords(std::uint32_t id, int& cx, int& cy) const {
-    const int s = static_cast<int>(id / strip_base(1));
-    const int local = static_cast<int>(id - strip_base(s));
-    const int ws = strip_width(s);
-    cy = local / ws;
-    cx = s * strip_w + local % ws;
-  }
   std::uint32_t cells() const {
     return static_cast<std::uint32_t>(cols) * static_cast<std::uint32_t>(rows);
   }
