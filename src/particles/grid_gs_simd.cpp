@@ -224,6 +224,8 @@ struct Pushes {
   __mmask8 hit, coincident;
 };
 
+// kUnit: response == 1, whose product changes no bit (x * 1 == x), left out of the chain.
+template <bool kUnit>
 SPATIA_AVX512 inline Pushes contacts(__m256 ax, __m256 ay, float ar, float ar2, __m256 response,
                                      const Cand& c, int n) {
   const __mmask8 mc = static_cast<__mmask8>((1u << n) - 1u);
@@ -240,9 +242,13 @@ SPATIA_AVX512 inline Pushes contacts(__m256 ax, __m256 ay, float ar, float ar2, 
   o.coincident = _mm256_mask_cmp_ps_mask(mc, d2, _mm256_setzero_ps(), _CMP_NGT_UQ);
   o.hit = _mm256_mask_cmp_ps_mask(static_cast<__mmask8>(mc & ~o.coincident), d2,
                                   _mm256_mul_ps(rr, rr), _CMP_LT_OQ);
-  const __m256 dist = _mm256_maskz_sqrt_ps(o.hit, d2);
-  const __m256 sc = _mm256_maskz_div_ps(o.hit, _mm256_mul_ps(response, _mm256_sub_ps(rr, dist)),
-                                        _mm256_mul_ps(dist, mass));
+  // Unmasked square root and division (lanes apart or coincident may give inf or NaN; the
+  // select drops them), so that neither waits for the compare.
+  const __m256 dist = _mm256_sqrt_ps(d2);
+  const __m256 sc = _mm256_maskz_mov_ps(
+      o.hit, _mm256_div_ps(kUnit ? _mm256_sub_ps(rr, dist)
+                                 : _mm256_mul_ps(response, _mm256_sub_ps(rr, dist)),
+                           _mm256_mul_ps(dist, mass)));
   // Candidates only: lanes past n hold other lanes' values, which must add nothing.
   o.x = _mm256_maskz_mul_ps(mc, dx, sc);
   o.y = _mm256_maskz_mul_ps(mc, dy, sc);
@@ -279,6 +285,7 @@ SPATIA_AVX512 inline float ordered_sum(__m512 v, int count) {
   }
 }
 
+template <bool kUnit>
 SPATIA_AVX512 std::size_t strip(const GridSpec& g, int s, const GsView& v) {
   const StripEdges e(g, s);
   const std::uint32_t* st = v.start;
@@ -342,13 +349,21 @@ SPATIA_AVX512 std::size_t strip(const GridSpec& g, int s, const GsView& v) {
                    _mm512_permutex2var_ps(r0.r, idx, r1.r)};
       const __m256 ax8 = _mm512_castps512_ps256(ax);
       const __m256 ay8 = _mm512_castps512_ps256(ay);
-      const Pushes lo = contacts(ax8, ay8, ar, ar2, response8, c, n < kRun ? n : kRun);
-      Pushes hi{_mm256_setzero_ps(), _mm256_setzero_ps(), _mm256_setzero_ps(), 0, 0};
-      if (n > kRun) [[unlikely]]
-        hi = contacts(ax8, ay8, ar, ar2, response8, upper_half(c), n - kRun);
-      const auto mz = static_cast<__mmask16>(lo.coincident | (hi.coincident << kRun));
-      __m512 px = join(lo.x, hi.x);
-      __m512 py = join(lo.y, hi.y);
+      const Pushes lo = contacts<kUnit>(ax8, ay8, ar, ar2, response8, c, n < kRun ? n : kRun);
+      // Up to 8 candidates (nearly always): the pushes stay in the low half, zero above, with
+      // no insert on the chain to the next particle.
+      __mmask16 mz = lo.coincident, hit = lo.hit;
+      __m512 px = _mm512_zextps256_ps512(lo.x);
+      __m512 py = _mm512_zextps256_ps512(lo.y);
+      __m512 br2 = _mm512_zextps256_ps512(lo.br2);
+      if (n > kRun) [[unlikely]] {
+        const Pushes hi = contacts<kUnit>(ax8, ay8, ar, ar2, response8, upper_half(c), n - kRun);
+        mz = static_cast<__mmask16>(mz | (hi.coincident << kRun));
+        hit = static_cast<__mmask16>(hit | (hi.hit << kRun));
+        px = join(lo.x, hi.x);
+        py = join(lo.y, hi.y);
+        br2 = join(lo.br2, hi.br2);
+      }
       if (mz != 0) [[unlikely]] {
         alignas(64) float tx[kLanes];
         alignas(64) float ty[kLanes];
@@ -371,8 +386,7 @@ SPATIA_AVX512 std::size_t strip(const GridSpec& g, int s, const GsView& v) {
       r1.x = _mm512_mask_sub_ps(r1.x, u1, r1.x, _mm512_permutexvar_ps(back1, qx));
       r1.y = _mm512_mask_sub_ps(r1.y, u1, r1.y, _mm512_permutexvar_ps(back1, qy));
       // a's sum over its contacts in candidate order: packed to the front, the rest zero.
-      const auto touched = static_cast<__mmask16>(lo.hit | (hi.hit << kRun) | mz);
-      const __m512 br2 = join(lo.br2, hi.br2);
+      const auto touched = static_cast<__mmask16>(hit | mz);
       const int count = __builtin_popcount(touched);
       float nx = _mm512_cvtss_f32(ax) +
                  ordered_sum(_mm512_maskz_compress_ps(touched, _mm512_mul_ps(px, br2)), count);
@@ -403,7 +417,7 @@ std::size_t gs_strip_avx512(const GridSpec& g, int s, const GsView& v) {
     gs_strip_reference(g, s, v);
     return 0;
   }
-  return strip(g, s, v);
+  return v.response == 1.0f ? strip<true>(g, s, v) : strip<false>(g, s, v);
 }
 
 #else

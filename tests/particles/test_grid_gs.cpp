@@ -53,10 +53,11 @@ struct Case {
 
 // `passes` passes over every strip of s, with the vector pass or the reference; returns the
 // rows the vector pass held in registers.
-std::size_t run(const GridSpec& g, Sorted& s, bool simd, bool circle, int passes) {
+std::size_t run(const GridSpec& g, Sorted& s, bool simd, bool circle, int passes,
+                float response) {
   WorldDef d = default_world_def();
   if (circle) d.container = Container::circle;
-  const GsView v{s.x.data(), s.y.data(), s.r.data(), s.order.data(), s.start.data(), 1.0f,
+  const GsView v{s.x.data(), s.y.data(), s.r.data(), s.order.data(), s.start.data(), response,
                  make_substep_params(d)};
   std::size_t in_registers = 0;
   for (int p = 0; p < passes; ++p)
@@ -110,8 +111,10 @@ TEST(GridGaussSeidel, vector_pass_matches_the_reference_bitwise) {
     Sorted ref = sort_into(g, x, y, r);
     Sorted fast = ref;
     const std::vector<float> x0 = ref.x;
-    run(g, ref, false, c.circle, 3);
-    const std::size_t in_registers = run(g, fast, true, c.circle, 3);
+    // Response 1 (the default, whose product the vector pass leaves out) and another.
+    const float response = (&c - cases) % 2 == 0 ? 1.0f : 0.75f;
+    run(g, ref, false, c.circle, 3, response);
+    const std::size_t in_registers = run(g, fast, true, c.circle, 3, response);
     // Which way each grid went: in registers where its strips are narrow enough and dense
     // enough (the clumps' rows, too full, still through the scalar loop); else never.
     const std::size_t rows = static_cast<std::size_t>(3 * g.strips * g.rows);
