@@ -21,9 +21,18 @@
 // division cover all its candidates (on 8 lanes; the next 8 only for a particle with more
 // candidates, which is rare); the pushes go back into the two
 // row registers by masked subtractions through the inverse permutes, and the particle's own
-// new position goes into a third register, off the chain, since no later particle of the
-// pass reads it. When the row is done it is stored (three masked stores) and the row above
+// new position goes straight to memory, off the chain, since no later particle of the pass
+// reads it. When the row is done its edge cells are stored (masked stores) and the row above
 // becomes the current row; only the next row is loaded.
+//
+// The pass runs at the latency of that chain from one particle to the next (permute,
+// offsets, square root, division, push, inverse permute, subtraction: ~60 cycles), so the
+// chain carries nothing it need not: the square root and division are unmasked and their
+// quotient selected afterwards (no wait for the compare), the upper half is left out for up
+// to 8 candidates, and a unit response is not multiplied in (x * 1 == x). Interleaving two
+// strips' chains in one thread did not help (measured: each particle's ~170 instructions
+// fill the reorder window), nor did summing a particle's pushes from memory instead of
+// packing them (bench/results/xeon-skx-2vcpu/NOTES.md, session 11).
 //
 // Every float operation is the scalar pass's, in its order: a pair apart gets a factor of
 // exactly zero and still updates its candidate by -(±0) as gs_pair does, and a particle's
@@ -134,6 +143,16 @@ SPATIA_AVX512 inline void store_row(const GsView& v, const Row& w, __m512 ex, __
   _mm512_mask_storeu_ps(v.y + w.left, ml, ey);
   _mm512_mask_storeu_ps(shifted(v.x + w.own, -w.n_left), mo, fx);
   _mm512_mask_storeu_ps(shifted(v.y + w.own, -w.n_left), mo, fy);
+  _mm512_mask_storeu_ps(shifted(v.x + w.right, -w.own_end), mr, ex);
+  _mm512_mask_storeu_ps(shifted(v.y + w.right, -w.own_end), mr, ey);
+}
+
+// Stores the edge cells of row w from (ex, ey); its own cells are already in memory.
+SPATIA_AVX512 inline void store_edges(const GsView& v, const Row& w, __m512 ex, __m512 ey) {
+  const __mmask16 ml = lanes_below(w.n_left);
+  const __mmask16 mr = lanes_between(w.own_end, w.last);
+  _mm512_mask_storeu_ps(v.x + w.left, ml, ex);
+  _mm512_mask_storeu_ps(v.y + w.left, ml, ey);
   _mm512_mask_storeu_ps(shifted(v.x + w.right, -w.own_end), mr, ex);
   _mm512_mask_storeu_ps(shifted(v.y + w.right, -w.own_end), mr, ey);
 }
@@ -325,8 +344,6 @@ SPATIA_AVX512 std::size_t strip(const GridSpec& g, int s, const GsView& v) {
     if (!held) r0 = load_row(v, *cur);
     r1 = top ? Regs{_mm512_setzero_ps(), _mm512_setzero_ps(), _mm512_setzero_ps()}
              : load_row(v, *up);
-    __m512 fx = r0.x;
-    __m512 fy = r0.y;
     for (int p = cur->n_left; p < cur->own_end; ++p) {
       const std::uint32_t a = cur->own + static_cast<std::uint32_t>(p - cur->n_left);
       const int n0 = runs.n0[p];
@@ -393,11 +410,12 @@ SPATIA_AVX512 std::size_t strip(const GridSpec& g, int s, const GsView& v) {
       float ny = _mm512_cvtss_f32(ay) +
                  ordered_sum(_mm512_maskz_compress_ps(touched, _mm512_mul_ps(py, br2)), count);
       contain_one(sp, nx, ny, ar);
-      const auto me = static_cast<__mmask16>(1u << p);
-      fx = _mm512_mask_mov_ps(fx, me, _mm512_set1_ps(nx));
-      fy = _mm512_mask_mov_ps(fy, me, _mm512_set1_ps(ny));
+      // No later particle of the pass reads a: its new place goes straight to memory (the
+      // row's store below leaves its own cells alone).
+      v.x[a] = nx;
+      v.y[a] = ny;
     }
-    store_row(v, *cur, r0.x, r0.y, fx, fy);
+    store_edges(v, *cur, r0.x, r0.y);
     r0 = r1;
     held = !top;
     ++in_registers;
