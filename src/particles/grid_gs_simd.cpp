@@ -30,8 +30,8 @@
 // chain carries nothing it need not: the square root and division are unmasked and their
 // quotient selected afterwards (no wait for the compare), the upper half is left out for up
 // to 8 candidates, and a unit response is not multiplied in (x * 1 == x). Interleaving two
-// strips' chains in one thread did not help (measured: each particle's ~170 instructions
-// fill the reorder window), nor did summing a particle's pushes from memory instead of
+// strips' chains in one thread did not help (measured; each particle's ~170 instructions
+// may fill the reorder window before the other strip's chain can start), nor did summing a particle's pushes from memory instead of
 // packing them (bench/results/xeon-skx-2vcpu/NOTES.md, session 11).
 //
 // Every float operation is the scalar pass's, in its order: a pair apart gets a factor of
