@@ -15,6 +15,7 @@ add_library(spatia_particles
   particles/naive.cpp
   particles/grid.cpp
   particles/grid_jacobi.cpp
+  particles/grid_keys.cpp
   particles/grid_gs_simd.cpp
   particles/pairs.cpp
   particles/csv.cpp

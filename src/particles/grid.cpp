@@ -62,6 +62,7 @@
 #include "grid_cells.hpp"
 #include "grid_gs.hpp"
 #include "grid_jacobi.hpp"
+#include "grid_keys.hpp"
 #include "solver.hpp"
 #include "spatia/core/timer.hpp"
 #include "step_math.hpp"
@@ -250,28 +251,11 @@ class GridSolver final : public Solver {
 
   // ---- cell keys ---------------------------------------------------------------------
   void set_grid(const GridSpec& g) {
-    if (!have_spec_ || !same_grid(g, spec_)) {
-      // cell id without a division: per column, its strip's base + offset, and width.
-      col_base_.resize(static_cast<std::size_t>(g.cols));
-      col_ws_.resize(static_cast<std::size_t>(g.cols));
-      for (int cx = 0; cx < g.cols; ++cx) {
-        col_base_[static_cast<std::size_t>(cx)] = g.cell_id(cx, 0);
-        col_ws_[static_cast<std::size_t>(cx)] =
-            static_cast<std::uint32_t>(g.strip_width(cx / g.strip_w));
-      }
-    }
+    if (!have_spec_ || !same_grid(g, spec_)) make_key_tables(g, col_base_, col_ws_);
     spec_ = g;
     have_spec_ = true;
   }
-  // Cell id of (x, y) in grid g with its tables (col_base_, col_ws_ of g).
-  static std::uint32_t cell_key(const GridSpec& g, const std::uint32_t* col_base,
-                                const std::uint32_t* col_ws, float x, float y) {
-    const auto cx = static_cast<std::size_t>(g.col_of(x));
-    return col_base[cx] + static_cast<std::uint32_t>(g.row_of(y)) * col_ws[cx];
-  }
-  std::uint32_t key_of(float x, float y) const {
-    return cell_key(spec_, col_base_.data(), col_ws_.data(), x, y);
-  }
+  KeyTables key_tables() const { return {col_base_.data(), col_ws_.data()}; }
 
   // ---- the full sort (reference, and fallback) ----------------------------------------
   // A stable counting sort of the world's arrays by cell, then a gather. The key is worked
@@ -281,13 +265,25 @@ class GridSolver final : public Solver {
     set_grid(g);
     const std::uint32_t cells = g.cells();
     start_.assign(static_cast<std::size_t>(cells) + 1, 0);
-    for (std::size_t i = 0; i < n; ++i) ++start_[key_of(p.x[i], p.y[i]) + 1];
+    // The keys a block at a time, into a buffer on the stack.
+    constexpr std::size_t kBlock = 1024;
+    std::uint32_t keys[kBlock];
+    const KeyTables t = key_tables();
+    for (std::size_t b = 0; b < n; b += kBlock) {
+      const std::size_t len = std::min(kBlock, n - b);
+      cell_keys(g, t, p.x.data() + b, p.y.data() + b, len, keys);
+      for (std::size_t j = 0; j < len; ++j) ++start_[keys[j] + 1];
+    }
     for (std::uint32_t c = 0; c < cells; ++c) start_[c + 1] += start_[c];
     id_.resize(n);
     // start_[c] serves as cell c's write cursor, which leaves it at the cell's end;
     // shifting by one cell restores the begins.
-    for (std::size_t i = 0; i < n; ++i)
-      id_[start_[key_of(p.x[i], p.y[i])]++] = static_cast<std::uint32_t>(i);
+    for (std::size_t b = 0; b < n; b += kBlock) {
+      const std::size_t len = std::min(kBlock, n - b);
+      cell_keys(g, t, p.x.data() + b, p.y.data() + b, len, keys);
+      for (std::size_t j = 0; j < len; ++j)
+        id_[start_[keys[j]]++] = static_cast<std::uint32_t>(b + j);
+    }
     std::copy_backward(start_.begin(), start_.end() - 2, start_.end() - 1);
     start_[0] = 0;
     forces_ = any_force(p, 0);
@@ -353,8 +349,7 @@ class GridSolver final : public Solver {
     const float* ay = forces_ ? ay_.data() : nullptr;
     const std::uint32_t* st = start_.data();
     const std::uint32_t* ids = id_.data();
-    const std::uint32_t* cb = col_base_.data();
-    const std::uint32_t* cw = col_ws_.data();
+    const KeyTables tables = key_tables();
     const GridSpec g = spec_;
     const std::size_t sorted = sorted_;
     // The cell holding sorted position b: the last one that starts at or before it.
@@ -377,7 +372,7 @@ class GridSolver final : public Solver {
       const std::size_t e0 = std::min(e, b0 + kBlock);
       const std::size_t len = e0 - b0;
       integrate_range(sp, b0, e0, x, y, px, py, ax, ay);
-      for (std::size_t j = 0; j < len; ++j) keys[j] = cell_key(g, cb, cw, x[b0 + j], y[b0 + j]);
+      cell_keys(g, tables, x + b0, y + b0, len, keys);
       const std::size_t in_order = b0 < sorted ? std::min(e0, sorted) - b0 : 0;
       if (in_order > 0) {
         // Stores only (empty cells share a start: the last one written is the cell there),
