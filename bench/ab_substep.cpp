@@ -8,8 +8,12 @@
 //   order    the default world against one that is handed its particles again before every
 //            substep (particles_mut), so that it sorts them afresh each time: the kept cell
 //            order against a full sort, both with the vector passes
+//   threads  the default world on one thread against the same world on `threads` threads
+//            (the ratio the issue asks of two threads, on one state; the grid gives the
+//            same bits on any thread count, so the worlds stay equal)
 //
-//   ab_substep [n=100000] [settle_frames=60] [pairs=200] [threads=1] [scene=lattice] [kernels|order]
+//   ab_substep [n=100000] [settle_frames=60] [pairs=200] [threads=1] [scene=lattice]
+//              [kernels|order|threads]
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -37,13 +41,15 @@ int main(int argc, char** argv) {
   const long n = arg(1, 100000), settle = arg(2, 60), pairs = arg(3, 200), threads = arg(4, 1);
   const std::string scene_name = argc > 5 ? argv[5] : "lattice";
   const std::string mode = argc > 6 ? argv[6] : "kernels";
-  if (n <= 0 || settle < 0 || pairs <= 0 || threads <= 0 || (mode != "kernels" && mode != "order")) {
+  if (n <= 0 || settle < 0 || pairs <= 0 || threads <= 0 ||
+      (mode != "kernels" && mode != "order" && mode != "threads")) {
     std::fprintf(stderr,
                  "usage: ab_substep [n>0] [settle_frames>=0] [pairs>0] [threads>0] [scene] "
-                 "[kernels|order]\n");
+                 "[kernels|order|threads]\n");
     return 2;
   }
   const bool order = mode == "order";
+  const bool by_threads = mode == "threads";
   scenes::ParticleSceneDef sd;
   auto scene = scenes::parse_particle_scene(scene_name);
   if (!scene.ok()) {
@@ -53,6 +59,7 @@ int main(int argc, char** argv) {
   sd.scene = scene.value();
   sd.n = static_cast<std::size_t>(n);
   ThreadPool pool(static_cast<int>(threads));
+  ThreadPool one(1);  // threads mode: the first world's pool
   auto make = [&](bool reference) {
     particles::WorldDef d = particles::default_world_def();
     d.reference_kernels = reference;
@@ -65,7 +72,7 @@ int main(int argc, char** argv) {
     return std::move(st).value();
   };
   auto fast = make(false);
-  auto ref = make(!order);
+  auto ref = make(!order && !by_threads);
   std::vector<double> t_fast, t_ref;
   using clock = std::chrono::steady_clock;
   for (long k = 0; k < pairs; ++k) {
@@ -74,7 +81,7 @@ int main(int argc, char** argv) {
       auto& w = first_fast ? fast.world : ref.world;
       const auto t0 = clock::now();
       if (order && !first_fast) (void)w.particles_mut();  // timed: a full sort's share
-      (void)w.substep(pool);
+      (void)w.substep(by_threads && first_fast ? one : pool);
       const double ms = std::chrono::duration<double, std::milli>(clock::now() - t0).count();
       (first_fast ? t_fast : t_ref).push_back(ms);
     }
@@ -85,10 +92,14 @@ int main(int argc, char** argv) {
                     std::memcmp(a.y.data(), b.y.data(), a.y.size() * sizeof(float)) == 0;
   std::printf("scene %s, n %ld, %ld settling frames, %ld substep pairs, %ld threads, %s\n",
               scene_name.c_str(), n, settle, pairs, threads, mode.c_str());
-  std::printf("%s min %.3f  median %.3f ms a substep\n", order ? "kept order:" : "vector:    ",
-              *std::min_element(t_fast.begin(), t_fast.end()), median(t_fast));
-  std::printf("%s min %.3f  median %.3f ms a substep\n", order ? "full sort: " : "reference: ",
-              *std::min_element(t_ref.begin(), t_ref.end()), median(t_ref));
+  const char* first = order ? "kept order:" : by_threads ? "1 thread:  " : "vector:    ";
+  const char* second = order ? "full sort: " : by_threads ? "threads:   " : "reference: ";
+  const double min_a = *std::min_element(t_fast.begin(), t_fast.end());
+  const double min_b = *std::min_element(t_ref.begin(), t_ref.end());
+  std::printf("%s min %.3f  median %.3f ms a substep\n", first, min_a, median(t_fast));
+  std::printf("%s min %.3f  median %.3f ms a substep\n", second, min_b, median(t_ref));
+  std::printf("ratio first/second: min %.2f  median %.2f\n", min_a / min_b,
+              median(t_fast) / median(t_ref));
   std::printf("states bitwise equal: %s\n", same ? "yes" : "NO");
   return same ? 0 : 1;
 }
