@@ -107,14 +107,6 @@ void ThreadPool::run_chunks(std::size_t chunks, const std::function<void(std::si
   while (finished_.load(std::memory_order_acquire) < chunks) SPATIA_PAUSE();
 }
 
-void spin_wait_step(std::uint32_t& steps) {
-  if (++steps < 256) {
-    SPATIA_PAUSE();
-  } else {
-    std::this_thread::yield();
-  }
-}
-
 int hardware_threads() {
   const unsigned n = std::thread::hardware_concurrency();
   return n == 0 ? 1 : static_cast<int>(n);

@@ -51,10 +51,8 @@
 #include <fmt/format.h>
 
 #include <algorithm>
-#include <atomic>
 #include <cstdint>
 #include <cstring>
-#include <memory>
 #include <vector>
 
 #include "contact.hpp"
@@ -550,53 +548,26 @@ class GridSolver final : public Solver {
     }
   }
 
-  // Gauss-Seidel (grid_gs.hpp). Strip s's pass reads and writes its own particles and the
-  // nearest column of strips s - 1 and s + 1, so the result depends only on the order of
-  // neighbouring strips. That order is fixed by colours: strips of colour s % 4 in turn,
-  // 0 to 3 (four rather than two: strips s and s + 2 would both write into strip s + 1,
-  // whose leftmost and rightmost columns share cache lines). Instead of a barrier after
-  // each colour, the strips are handed out in colour order and each waits only for its
-  // neighbours of a lower colour, so that a thread never idles while another finishes the
-  // last strips of a colour. Any order that keeps neighbours in colour order gives the
-  // same bits, on any number of threads.
+  // Gauss-Seidel (grid_gs.hpp).
   static constexpr int kColours = 4;
   void gauss_seidel_pass(const GridSpec& g, float response, const SubstepParams& sp,
                          bool reference, ThreadPool& pool) {
     const GsView v{x_.data(), y_.data(), r_.data(), id_.data(), start_.data(), response, sp};
     const bool simd = !reference && gs_simd_available();
-    const auto strips = static_cast<std::size_t>(g.strips);
-    if (strip_order_.size() != strips) {
-      strip_order_.clear();
-      for (int colour = 0; colour < kColours; ++colour)
-        for (int s = colour; s < g.strips; s += kColours) strip_order_.push_back(s);
-      strip_done_ = std::make_unique<std::atomic<std::uint32_t>[]>(strips);
-      for (std::size_t s = 0; s < strips; ++s) strip_done_[s].store(0, std::memory_order_relaxed);
-      pass_stamp_ = 0;
+    // Four colours rather than two: strips s and s+2 would both write into strip s+1,
+    // whose leftmost and rightmost columns share cache lines (false sharing).
+    for (int colour = 0; colour < kColours; ++colour) {
+      const std::size_t count =
+          static_cast<std::size_t>((g.strips - colour + kColours - 1) / kColours);
+      pool.run_chunks(count, [&](std::size_t c) {
+        const int s = static_cast<int>(kColours * c) + colour;
+        if (simd) {
+          gs_strip_avx512(g, s, v);
+        } else {
+          gs_strip_reference(g, s, v);
+        }
+      });
     }
-    if (++pass_stamp_ == 0) {  // wrapped: no flag may hold this pass's stamp already
-      for (std::size_t s = 0; s < strips; ++s) strip_done_[s].store(0, std::memory_order_relaxed);
-      pass_stamp_ = 1;
-    }
-    const std::uint32_t now = pass_stamp_;
-    pool.run_chunks(strips, [&](std::size_t k) {
-      const int s = strip_order_[k];
-      const int colour = s % kColours;
-      auto wait_for = [&](int t) {
-        std::uint32_t steps = 0;
-        while (strip_done_[static_cast<std::size_t>(t)].load(std::memory_order_acquire) != now)
-          spin_wait_step(steps);
-      };
-      // Neighbours of a lower colour come earlier in the order, so they were handed out
-      // before this strip: the wait always ends.
-      if (s > 0 && (s - 1) % kColours < colour) wait_for(s - 1);
-      if (s + 1 < g.strips && (s + 1) % kColours < colour) wait_for(s + 1);
-      if (simd) {
-        gs_strip_avx512(g, s, v);
-      } else {
-        gs_strip_reference(g, s, v);
-      }
-      strip_done_[static_cast<std::size_t>(s)].store(now, std::memory_order_release);
-    });
   }
 
   // Jacobi. Range of particles in cells [c0, c1] of row cy, split where the cells change
@@ -712,10 +683,6 @@ class GridSolver final : public Solver {
   std::vector<Shift> shifts_;
   std::vector<float> tmp_;
   std::vector<float> jx_, jy_;  // Jacobi's output
-  // Gauss-Seidel's schedule: strips in colour order, and the pass each last finished.
-  std::vector<int> strip_order_;
-  std::unique_ptr<std::atomic<std::uint32_t>[]> strip_done_;
-  std::uint32_t pass_stamp_ = 0;
 };
 
 }  // namespace

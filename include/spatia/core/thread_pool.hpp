@@ -71,8 +71,4 @@ class ThreadPool {
 /// Number of hardware threads, at least 1.
 int hardware_threads();
 
-/// One step of a wait for another thread (a spin-wait hint; after many steps, a yield, so
-/// that a waiter does not keep the thread it waits for off an oversubscribed CPU).
-void spin_wait_step(std::uint32_t& steps);
-
 }  // namespace spatia
