@@ -31,8 +31,9 @@
 // quotient selected afterwards (no wait for the compare), the upper half is left out for up
 // to 8 candidates, and a unit response is not multiplied in (x * 1 == x). Interleaving two
 // strips' chains in one thread did not help (measured; each particle's ~170 instructions
-// may fill the reorder window before the other strip's chain can start), nor did summing a particle's pushes from memory instead of
-// packing them (bench/results/xeon-skx-2vcpu/NOTES.md, session 11).
+// may fill the reorder window before the other strip's chain can start), nor did summing
+// a particle's pushes from memory instead of packing them (bench/results/xeon-skx-2vcpu/
+// NOTES.md, session 11).
 //
 // Every float operation is the scalar pass's, in its order: a pair apart gets a factor of
 // exactly zero and still updates its candidate by -(±0) as gs_pair does, and a particle's

@@ -51,7 +51,8 @@ TEST(GridKeys, batch_matches_the_scalar_reference) {
       cell_keys(g, t, x.data(), y.data(), n, keys.data());
       for (std::size_t i = 0; i < n; ++i) {
         ASSERT_EQ(keys[i], cell_key(g, t, x[i], y[i]))
-            << sz[0] << "x" << sz[1] << " n " << n << " at " << i << " (" << x[i] << ", " << y[i] << ")";
+            << sz[0] << "x" << sz[1] << " n " << n << " at " << i << " (" << x[i] << ", "
+            << y[i] << ")";
         ASSERT_EQ(keys[i], g.cell_id(g.col_of(x[i]), g.row_of(y[i])));
       }
       EXPECT_EQ(keys[n], 0xDEADBEEFu);
