@@ -254,6 +254,7 @@ class GridSolver final : public Solver {
     have_spec_ = true;
   }
   KeyTables key_tables() const { return {col_base_.data(), col_ws_.data()}; }
+  static constexpr std::size_t kKeyBlock = 1024;  // keys worked out at a time, on the stack
 
   // ---- the full sort (reference, and fallback) ----------------------------------------
   // A stable counting sort of the world's arrays by cell, then a gather. The key is worked
@@ -263,25 +264,24 @@ class GridSolver final : public Solver {
     set_grid(g);
     const std::uint32_t cells = g.cells();
     start_.assign(static_cast<std::size_t>(cells) + 1, 0);
-    // The keys a block at a time, into a buffer on the stack.
-    constexpr std::size_t kBlock = 1024;
-    std::uint32_t keys[kBlock];
-    const KeyTables t = key_tables();
-    for (std::size_t b = 0; b < n; b += kBlock) {
-      const std::size_t len = std::min(kBlock, n - b);
-      cell_keys(g, t, p.x.data() + b, p.y.data() + b, len, keys);
-      for (std::size_t j = 0; j < len; ++j) ++start_[keys[j] + 1];
-    }
+    // fn(i, key of particle i) for every particle, the keys a block at a time.
+    auto for_each_key = [&](auto&& fn) {
+      std::uint32_t keys[kKeyBlock];
+      const KeyTables t = key_tables();
+      for (std::size_t b = 0; b < n; b += kKeyBlock) {
+        const std::size_t len = std::min(kKeyBlock, n - b);
+        cell_keys(g, t, p.x.data() + b, p.y.data() + b, len, keys);
+        for (std::size_t j = 0; j < len; ++j) fn(b + j, keys[j]);
+      }
+    };
+    for_each_key([&](std::size_t, std::uint32_t key) { ++start_[key + 1]; });
     for (std::uint32_t c = 0; c < cells; ++c) start_[c + 1] += start_[c];
     id_.resize(n);
     // start_[c] serves as cell c's write cursor, which leaves it at the cell's end;
     // shifting by one cell restores the begins.
-    for (std::size_t b = 0; b < n; b += kBlock) {
-      const std::size_t len = std::min(kBlock, n - b);
-      cell_keys(g, t, p.x.data() + b, p.y.data() + b, len, keys);
-      for (std::size_t j = 0; j < len; ++j)
-        id_[start_[keys[j]]++] = static_cast<std::uint32_t>(b + j);
-    }
+    for_each_key([&](std::size_t i, std::uint32_t key) {
+      id_[start_[key]++] = static_cast<std::uint32_t>(i);
+    });
     std::copy_backward(start_.begin(), start_.end() - 2, start_.end() - 1);
     start_[0] = 0;
     forces_ = any_force(p, 0);
@@ -362,7 +362,7 @@ class GridSolver final : public Solver {
     // A block at a time: integrate it, work out its particles' cells (keys) and the cell
     // each sits in (from the cell starts inside the block: no branch per particle on how
     // many cells are empty), then compare.
-    constexpr std::size_t kBlock = 1024;
+    constexpr std::size_t kBlock = kKeyBlock;
     std::uint32_t keys[kBlock];
     std::uint32_t owner[kBlock];  // the last cell that starts at each position, else 0
     const auto no_cell = static_cast<std::uint32_t>(start_.size() - 1);

@@ -134,28 +134,22 @@ SPATIA_AVX512 inline Regs load_row(const GsView& v, const Row& w) {
   return q;
 }
 
-// Stores row w: its own cells from (fx, fy), the edge cells from (ex, ey).
-SPATIA_AVX512 inline void store_row(const GsView& v, const Row& w, __m512 ex, __m512 ey,
-                                    __m512 fx, __m512 fy) {
+// Stores the edge cells of row w (the neighbouring strips' columns) from (x, y).
+SPATIA_AVX512 inline void store_edges(const GsView& v, const Row& w, __m512 x, __m512 y) {
   const __mmask16 ml = lanes_below(w.n_left);
-  const __mmask16 mo = lanes_between(w.n_left, w.own_end);
   const __mmask16 mr = lanes_between(w.own_end, w.last);
-  _mm512_mask_storeu_ps(v.x + w.left, ml, ex);
-  _mm512_mask_storeu_ps(v.y + w.left, ml, ey);
-  _mm512_mask_storeu_ps(shifted(v.x + w.own, -w.n_left), mo, fx);
-  _mm512_mask_storeu_ps(shifted(v.y + w.own, -w.n_left), mo, fy);
-  _mm512_mask_storeu_ps(shifted(v.x + w.right, -w.own_end), mr, ex);
-  _mm512_mask_storeu_ps(shifted(v.y + w.right, -w.own_end), mr, ey);
+  _mm512_mask_storeu_ps(v.x + w.left, ml, x);
+  _mm512_mask_storeu_ps(v.y + w.left, ml, y);
+  _mm512_mask_storeu_ps(shifted(v.x + w.right, -w.own_end), mr, x);
+  _mm512_mask_storeu_ps(shifted(v.y + w.right, -w.own_end), mr, y);
 }
 
-// Stores the edge cells of row w from (ex, ey); its own cells are already in memory.
-SPATIA_AVX512 inline void store_edges(const GsView& v, const Row& w, __m512 ex, __m512 ey) {
-  const __mmask16 ml = lanes_below(w.n_left);
-  const __mmask16 mr = lanes_between(w.own_end, w.last);
-  _mm512_mask_storeu_ps(v.x + w.left, ml, ex);
-  _mm512_mask_storeu_ps(v.y + w.left, ml, ey);
-  _mm512_mask_storeu_ps(shifted(v.x + w.right, -w.own_end), mr, ex);
-  _mm512_mask_storeu_ps(shifted(v.y + w.right, -w.own_end), mr, ey);
+// Stores all of row w from (x, y): a held row left before its particles were resolved.
+SPATIA_AVX512 inline void store_row(const GsView& v, const Row& w, __m512 x, __m512 y) {
+  store_edges(v, w, x, y);
+  const __mmask16 mo = lanes_between(w.n_left, w.own_end);
+  _mm512_mask_storeu_ps(shifted(v.x + w.own, -w.n_left), mo, x);
+  _mm512_mask_storeu_ps(shifted(v.y + w.own, -w.n_left), mo, y);
 }
 
 // Sorted index of lane q of row r.
@@ -327,7 +321,7 @@ SPATIA_AVX512 std::size_t strip(const GridSpec& g, int s, const GsView& v) {
     const std::uint32_t in_row = st[first + static_cast<std::uint32_t>(e.ws)] - st[first];
     if (in_row < kMinInRegisters) {
       // An empty or sparse row: loading and storing two rows would cost more than it saves.
-      if (held) store_row(v, *cur, r0.x, r0.y, r0.x, r0.y);
+      if (held) store_row(v, *cur, r0.x, r0.y);
       held = false;
       described = false;
       if (in_row > 0) scalar_row(cy);
@@ -337,7 +331,7 @@ SPATIA_AVX512 std::size_t strip(const GridSpec& g, int s, const GsView& v) {
     if (!top) describe(*up, e, st, cy + 1);
     described = !top;  // the swap makes up the next row's cur
     if (!lane_runs(e, *cur, *up, top, iota, runs)) {
-      if (held) store_row(v, *cur, r0.x, r0.y, r0.x, r0.y);
+      if (held) store_row(v, *cur, r0.x, r0.y);
       held = false;
       scalar_row(cy);
       continue;

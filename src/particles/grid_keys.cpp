@@ -56,24 +56,21 @@ bool cell_keys_simd_available() {
   return ok;
 }
 
-void cell_keys(const GridSpec& g, const KeyTables& t, const float* x, const float* y,
-               std::size_t n, std::uint32_t* keys) {
-  if (cell_keys_simd_available()) {
-    keys_avx512(g, t, x, y, n, keys);
-    return;
-  }
-  for (std::size_t i = 0; i < n; ++i) keys[i] = cell_key(g, t, x[i], y[i]);
-}
-
 #else
 
 bool cell_keys_simd_available() { return false; }
 
+#endif
+
 void cell_keys(const GridSpec& g, const KeyTables& t, const float* x, const float* y,
                std::size_t n, std::uint32_t* keys) {
+#if defined(__x86_64__)
+  if (cell_keys_simd_available()) {
+    keys_avx512(g, t, x, y, n, keys);
+    return;
+  }
+#endif
   for (std::size_t i = 0; i < n; ++i) keys[i] = cell_key(g, t, x[i], y[i]);
 }
-
-#endif
 
 }  // namespace spatia::particles
