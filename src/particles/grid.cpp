@@ -21,7 +21,7 @@
 // cell, the grid changed, or the world replaced the particles. So the fast path and the
 // reference give the same bits.
 //
-//      cols ->   strip 0     strip 1     strip 2      (strip_w columns each)
+//      cols ->   strip 0     strip 1     strip 2      (cols / strips columns each)
 //             +-----------+-----------+-----------+
 //   rows  ^   | 6  7  8   | 15 16 17  | ...       |   cell ids run strip by strip,
 //         |   | 3  4  5   | 12 13 14  |           |   row by row from the floor up
@@ -61,23 +61,38 @@
 #include "grid_gs.hpp"
 #include "grid_jacobi.hpp"
 #include "grid_keys.hpp"
+#include "nearly_sorted.hpp"
 #include "solver.hpp"
 #include "spatia/core/timer.hpp"
 #include "step_math.hpp"
 
 namespace spatia::particles {
 
-GridSpec GridSpec::make(const Box2& bounds, int cols, int rows) {
+GridSpec GridSpec::make(const Box2& bounds, int cols, int rows, int strips) {
   GridSpec g;
   g.bounds = bounds;
   g.cols = std::max(cols, 1);
   g.rows = std::max(rows, 1);
   g.inv_w = static_cast<float>(g.cols) / bounds.width();
   g.inv_h = static_cast<float>(g.rows) / bounds.height();
-  // At most 64 strips: enough parallel slack for 16 threads per colour; width >= 2 keeps
-  // strips of one colour apart. The partition depends on the grid only, never on threads.
-  g.strip_w = std::max(2, (g.cols + 63) / 64);
-  g.strips = (g.cols + g.strip_w - 1) / g.strip_w;
+  // The partition depends on the grid only, never on the thread count (so the result does
+  // not either). Strips about 5 columns wide (the widest whose rows, with an edge cell on
+  // each side, fit the vector pass's 16 lanes in a dense pile), at least 2 (so strips of one
+  // colour stay apart), and their number a multiple of 16 where the grid is wide enough:
+  // each of the four colours then has a multiple of 4 strips, which 2 and 4 threads share
+  // evenly (15 strips a colour, as 300 columns cut into 5-wide strips gave, split 8/7).
+  int s = 1;
+  if (strips > 0) {
+    s = std::min(strips, g.cols);
+  } else if (g.cols >= 128) {
+    s = 16 * std::max(4, (g.cols + 40) / 80);
+  } else if (g.cols >= 8) {
+    s = 4 * (g.cols / 8);
+  } else {
+    s = std::max(1, g.cols / 2);
+  }
+  g.strips = s;
+  g.strip_w = (g.cols + s - 1) / s;
   return g;
 }
 
@@ -86,7 +101,7 @@ namespace {
 bool same_grid(const GridSpec& a, const GridSpec& b) {
   return a.bounds.lo.x == b.bounds.lo.x && a.bounds.lo.y == b.bounds.lo.y &&
          a.bounds.hi.x == b.bounds.hi.x && a.bounds.hi.y == b.bounds.hi.y && a.cols == b.cols &&
-         a.rows == b.rows && a.strip_w == b.strip_w;
+         a.rows == b.rows && a.strips == b.strips;
 }
 
 // A particle that left its cell in the last integration (or was added since): where it
@@ -97,6 +112,10 @@ struct Move {
   std::uint32_t pos;   // position in cell order before the reorder
   std::uint32_t from;  // the cell it was in (the cell count for one added since)
 };
+
+bool move_before(const Move& a, const Move& b) {
+  return a.key != b.key ? a.key < b.key : a.id < b.id;
+}
 
 // A run of particles that stay, moved from src to dst by the reorder.
 struct Shift {
@@ -417,10 +436,10 @@ class GridSolver final : public Solver {
       removed_from_[t] = moves_[t].from;
       id_[moves_[t].pos] |= kListed;
     }
-    const auto listed = moves_.begin() + static_cast<std::ptrdiff_t>(m);
-    std::sort(moves_.begin(), listed, [](const Move& a, const Move& b) {
-      return a.key != b.key ? a.key < b.key : a.id < b.id;
-    });
+    // In (new cell, world index) order. They come in their old order, and most new cells
+    // are next to the old ones, so each passes only the few listed particles in between
+    // (a strip's worth for one that crossed into the next strip).
+    sort_nearly_sorted(moves_.data(), m, move_before);
     // Where each one goes among the particles that stay (their order, with the listed
     // ones left out): after the staying particles of earlier cells and those of its own
     // cell with a smaller world index. The listed particles before a cell's old start are
@@ -456,27 +475,32 @@ class GridSolver final : public Solver {
     }
     // Each array on its own: the listed values saved, runs moving right from the right
     // end, runs moving left from the left end (neither overwrites a run not yet moved;
-    // places are a permutation), then the listed values at their new places. As many
-    // float arrays at once as there are threads (one saved copy each), id_ beside them.
+    // places are a permutation), then the listed values at their new places. All arrays at
+    // once, and the cell starts beside them (which need neither).
     std::vector<float>* floats[] = {&x_, &y_, &px_, &py_, &r_, &ax_, &ay_};
     const std::size_t n_floats = forces_ ? 7 : 5;
-    const std::size_t slots = std::min<std::size_t>(static_cast<std::size_t>(pool.size()), n_floats);
-    resize_exact(tmp_, m * slots);
-    for (std::size_t first = 0; first < n_floats; first += slots) {
-      const std::size_t count = std::min(slots, n_floats - first);
-      pool.run_chunks(count + (first == 0 ? 1 : 0), [&](std::size_t c) {
-        if (c == count) {
-          move_runs(id_.data());
-          for (std::size_t u = 0; u < m; ++u) id_[ins_[u] + u] = moves_[u].id;
-          return;
-        }
-        float* d = floats[first + c]->data();
+    resize_exact(tmp_, m * n_floats);
+    pool.run_chunks(n_floats + 2, [&](std::size_t c) {
+      if (c == n_floats) {
+        move_runs(id_.data());
+        for (std::size_t u = 0; u < m; ++u) id_[ins_[u] + u] = moves_[u].id;
+      } else if (c == n_floats + 1) {
+        update_starts(m);
+      } else {
+        float* d = floats[c]->data();
         float* saved = tmp_.data() + m * c;
         for (std::size_t u = 0; u < m; ++u) saved[u] = d[moves_[u].pos];
         move_runs(d);
         for (std::size_t u = 0; u < m; ++u) d[ins_[u] + u] = saved[u];
-      });
-    }
+      }
+    });
+    sorted_ = n;
+    return m;
+  }
+
+  // The reorder's m listed particles (removed_from_ ascending, moves_ in key order) taken
+  // out of and put back into the cell starts.
+  void update_starts(std::size_t m) {
     // New cell starts: start[c] - (listed particles that were in cells before c) +
     // (listed particles going to cells before c). The difference changes only at the
     // listed particles' old and new cells, and is zero over most of the grid, which is
@@ -492,39 +516,25 @@ class GridSolver final : public Solver {
       if (rr < m) e = std::min<std::uint64_t>(e, std::uint64_t{removed_from_[rr]} + 1);
       if (tt < m) e = std::min<std::uint64_t>(e, std::uint64_t{moves_[tt].key} + 1);
       if (delta != 0) {
-        for (std::uint32_t q = c; q < e; ++q) st[q] = static_cast<std::uint32_t>(st[q] + delta);
+        const auto add = static_cast<std::uint32_t>(delta);  // modulo 2^32: the same sums
+        for (std::uint32_t q = c; q < e; ++q) st[q] += add;
       }
       if (e > cells) break;
       c = static_cast<std::uint32_t>(e);
       while (rr < m && removed_from_[rr] + 1 == c) --delta, ++rr;
       while (tt < m && moves_[tt].key + 1 == c) ++delta, ++tt;
     }
-    sorted_ = n;
-    return m;
   }
 
-  // Most runs are a few particles long (a particle that changed cell moved one cell, a
-  // few particles in cell order): copied in a loop, not through a memmove call each.
+  // Each run by memmove, short ones too: glibc's beats a plain loop on runs of a few
+  // particles that overlap their destination by a place or two (about 2x in a probe of the
+  // lattice's runs, 26 particles long on average).
   template <class T>
   void move_runs(T* d) const {
-    for (auto it = shifts_.rbegin(); it != shifts_.rend(); ++it) {
-      if (it->dst < it->src) continue;
-      if (it->len >= 64) {
-        std::memmove(d + it->dst, d + it->src, it->len * sizeof(T));
-      } else {
-        T* to = d + it->dst;
-        const T* from = d + it->src;
-        for (std::uint32_t i = it->len; i > 0; --i) to[i - 1] = from[i - 1];
-      }
-    }
-    for (const Shift& s : shifts_) {
-      if (s.dst > s.src) continue;
-      if (s.len >= 64) {
-        std::memmove(d + s.dst, d + s.src, s.len * sizeof(T));
-      } else {
-        for (std::uint32_t i = 0; i < s.len; ++i) d[s.dst + i] = d[s.src + i];
-      }
-    }
+    for (auto it = shifts_.rbegin(); it != shifts_.rend(); ++it)
+      if (it->dst > it->src) std::memmove(d + it->dst, d + it->src, it->len * sizeof(T));
+    for (const Shift& s : shifts_)
+      if (s.dst < s.src) std::memmove(d + s.dst, d + s.src, s.len * sizeof(T));
   }
 
   // ---- the passes ------------------------------------------------------------------------
@@ -575,8 +585,8 @@ class GridSolver final : public Solver {
   template <class F>
   void for_row_segments(const GridSpec& g, int c0, int c1, int cy, F&& fn) const {
     while (c0 <= c1) {
-      const int s = c0 / g.strip_w;
-      const int last = std::min(c1, s * g.strip_w + g.strip_width(s) - 1);
+      const int s = g.strip_of(c0);
+      const int last = std::min(c1, g.strip_col0(s + 1) - 1);
       fn(start_[g.cell_id(c0, cy)], start_[g.cell_id(last, cy) + 1]);
       c0 = last + 1;
     }
@@ -593,7 +603,7 @@ class GridSolver final : public Solver {
       const StripEdges e(g, s);
       for (int cy = 0; cy < g.rows; ++cy) {
         for (int lx = 0; lx < e.ws; ++lx) {
-          const int cx = s * g.strip_w + lx;
+          const int cx = g.strip_col0(s) + lx;
           const std::uint32_t id = e.cell(lx, cy);
           for (std::uint32_t a = start_[id]; a < start_[id + 1]; ++a) {
             const std::uint32_t ia = id_[a];

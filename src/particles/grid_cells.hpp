@@ -11,13 +11,14 @@ namespace spatia::particles {
 /// strip on the left and the first column of the strip on the right.
 struct StripEdges {
   StripEdges(const GridSpec& g, int s)
-      : strip_w(g.strip_w), ws(g.strip_width(s)), base(g.strip_base(s)), has_left(s > 0),
+      : left_ws(s > 0 ? g.strip_width(s - 1) : 0), ws(g.strip_width(s)), base(g.strip_base(s)),
+        has_left(s > 0),
         has_right(s + 1 < g.strips), left_base(has_left ? g.strip_base(s - 1) : 0),
         right_base(has_right ? g.strip_base(s + 1) : 0),
         right_ws(has_right ? g.strip_width(s + 1) : 0) {}
   /// Cell id of the left strip's last column in row cy (has_left only).
   std::uint32_t left_cell(int cy) const {
-    return left_base + static_cast<std::uint32_t>(cy * strip_w + strip_w - 1);
+    return left_base + static_cast<std::uint32_t>(cy * left_ws + left_ws - 1);
   }
   /// Cell id of the right strip's first column in row cy (has_right only).
   std::uint32_t right_cell(int cy) const {
@@ -27,7 +28,7 @@ struct StripEdges {
   std::uint32_t cell(int lx, int cy) const {
     return base + static_cast<std::uint32_t>(cy * ws + lx);
   }
-  int strip_w, ws;
+  int left_ws, ws;
   std::uint32_t base;
   bool has_left, has_right;
   std::uint32_t left_base, right_base;

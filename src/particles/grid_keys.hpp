@@ -24,7 +24,7 @@ inline void make_key_tables(const GridSpec& g, std::vector<std::uint32_t>& base,
   width.resize(static_cast<std::size_t>(g.cols));
   for (int cx = 0; cx < g.cols; ++cx) {
     base[static_cast<std::size_t>(cx)] = g.cell_id(cx, 0);
-    width[static_cast<std::size_t>(cx)] = static_cast<std::uint32_t>(g.strip_width(cx / g.strip_w));
+    width[static_cast<std::size_t>(cx)] = static_cast<std::uint32_t>(g.strip_width(g.strip_of(cx)));
   }
 }
 

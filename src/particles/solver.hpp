@@ -11,7 +11,8 @@
 namespace spatia::particles {
 
 /// The uniform grid over the world bounds. Cells are numbered strip-major: the columns are
-/// cut into vertical strips of `strip_w` columns (the last may be narrower), and a strip's
+/// cut into `strips` vertical strips of as equal widths as whole columns allow (strip s
+/// covers columns [s * cols / strips, (s + 1) * cols / strips), rounded down), and a strip's
 /// cells are contiguous, row by row from the bottom. Strips two or more apart never touch
 /// the same particles in the Gauss-Seidel pass, so they run in parallel.
 struct GridSpec {
@@ -20,18 +21,28 @@ struct GridSpec {
   int rows = 1;
   float inv_w = 1.0f;  // cells per world unit, across
   float inv_h = 1.0f;  // and up
-  int strip_w = 2;
   int strips = 1;
+  int strip_w = 1;  // the widest strip's columns (the others have strip_w or strip_w - 1)
 
-  static GridSpec make(const Box2& bounds, int cols, int rows);
-  int strip_width(int s) const { return s + 1 < strips ? strip_w : cols - s * strip_w; }
+  /// strips <= 0: the default partition (GridSpec::make in grid.cpp says how it is chosen);
+  /// otherwise that many strips, at most one a column.
+  static GridSpec make(const Box2& bounds, int cols, int rows, int strips = 0);
+  /// First column of strip s (s = strips gives cols).
+  int strip_col0(int s) const {
+    return static_cast<int>(static_cast<std::int64_t>(s) * cols / strips);
+  }
+  int strip_width(int s) const { return strip_col0(s + 1) - strip_col0(s); }
+  /// The strip column cx lies in.
+  int strip_of(int cx) const {
+    return static_cast<int>(((static_cast<std::int64_t>(cx) + 1) * strips - 1) / cols);
+  }
   std::uint32_t strip_base(int s) const {
-    return static_cast<std::uint32_t>(s) * static_cast<std::uint32_t>(strip_w) *
-           static_cast<std::uint32_t>(rows);
+    return static_cast<std::uint32_t>(strip_col0(s)) * static_cast<std::uint32_t>(rows);
   }
   std::uint32_t cell_id(int cx, int cy) const {
-    const int s = cx / strip_w;
-    return strip_base(s) + static_cast<std::uint32_t>(cy * strip_width(s) + (cx - s * strip_w));
+    const int s = strip_of(cx);
+    return strip_base(s) +
+           static_cast<std::uint32_t>(cy * strip_width(s) + (cx - strip_col0(s)));
   }
   std::uint32_t cells() const {
     return static_cast<std::uint32_t>(cols) * static_cast<std::uint32_t>(rows);

@@ -1,7 +1,7 @@
 // The grid backend's Gauss-Seidel pass: the AVX-512 version (rows held in registers)
 // against the scalar reference on random sorted grids, bit for bit. The cases cover strips
-// of every width the grid makes (1 to 15 cells: the last strip of an odd grid is one
-// column, strips wider than 13 take the scalar pass), rows too full for the registers
+// of 1 to 15 cells, uneven widths in one grid (13 and 14 side by side: strips wider than 13
+// take the scalar pass), the default partition, rows too full for the registers
 // (dense clumps), exact duplicates (coincident centres), variable radii, particles on cell
 // borders and outside the grid's bounds, and both containers.
 #include <gtest/gtest.h>
@@ -49,6 +49,7 @@ struct Case {
   int cols, rows;
   float per_cell;  // particles a cell on average
   bool clumps, circle;
+  int strips;  // 0: the default partition
 };
 
 // `passes` passes over every strip of s, with the vector pass or the reference; returns the
@@ -76,15 +77,17 @@ TEST(GridGaussSeidel, vector_pass_matches_the_reference_bitwise) {
   // Dense enough for the vector pass (it sends strips of fewer than 0.6 particles a cell on
   // average to the scalar pass whole), and one sparse grid that takes that route.
   const Case cases[] = {
-      {7, 5, 1.5f, false, false},   {16, 16, 1.2f, false, false}, {40, 30, 1.5f, true, false},
-      {300, 40, 1.5f, true, true},  {130, 60, 1.0f, false, true}, {257, 9, 1.5f, true, false},
-      {520, 50, 1.5f, true, false}, {900, 20, 0.5f, true, false}, {3, 1, 4.0f, false, false},
-      {1, 200, 3.0f, true, true},   {300, 300, 0.05f, false, false},
+      {7, 5, 1.5f, false, false, 4},      {16, 16, 1.2f, false, false, 0},
+      {40, 30, 1.5f, true, false, 3},     {300, 40, 1.5f, true, true, 0},
+      {130, 60, 1.0f, false, true, 0},    {257, 9, 1.5f, true, false, 20},
+      {520, 50, 1.5f, true, false, 60},   {900, 20, 0.5f, true, false, 60},
+      {3, 1, 4.0f, false, false, 0},      {1, 200, 3.0f, true, true, 0},
+      {300, 300, 0.05f, false, false, 0}, {60, 40, 1.5f, false, false, 6},
   };
   std::mt19937 rng(17);
   for (const Case& c : cases) {
     const Box2 bounds{{-1.0f, -1.0f}, {1.0f, 1.0f}};
-    const GridSpec g = GridSpec::make(bounds, c.cols, c.rows);
+    const GridSpec g = GridSpec::make(bounds, c.cols, c.rows, c.strips);
     const float cw = 2.0f / static_cast<float>(c.cols), ch = 2.0f / static_cast<float>(c.rows);
     const float rmax = 0.5f * std::min(cw, ch);  // cells at least one diameter
     std::uniform_real_distribution<float> u(-1.0f, 1.0f), rad(0.3f * rmax, rmax);
@@ -115,13 +118,16 @@ TEST(GridGaussSeidel, vector_pass_matches_the_reference_bitwise) {
     const float response = (&c - cases) % 2 == 0 ? 1.0f : 0.75f;
     run(g, ref, false, c.circle, 3, response);
     const std::size_t in_registers = run(g, fast, true, c.circle, 3, response);
-    // Which way each grid went: in registers where its strips are narrow enough and dense
-    // enough (the clumps' rows, too full, still through the scalar loop); else never.
-    const std::size_t rows = static_cast<std::size_t>(3 * g.strips * g.rows);
-    if (g.strip_w <= 13 && c.per_cell >= 1.0f) {
-      EXPECT_GT(in_registers, rows / 10) << c.cols << "x" << c.rows;
+    // Which way each strip went: in registers where it is narrow enough and dense enough
+    // (the clumps' rows, too full, still through the scalar loop); else never.
+    std::size_t narrow_rows = 0;
+    for (int strip = 0; strip < g.strips; ++strip)
+      if (g.strip_width(strip) <= 13) narrow_rows += static_cast<std::size_t>(3 * g.rows);
+    if (narrow_rows > 0 && c.per_cell >= 1.0f) {
+      EXPECT_GT(in_registers, narrow_rows / 10) << c.cols << "x" << c.rows;
+      EXPECT_LE(in_registers, narrow_rows) << c.cols << "x" << c.rows;
       if (c.clumps) {
-        EXPECT_LT(in_registers, rows) << c.cols << "x" << c.rows;
+        EXPECT_LT(in_registers, narrow_rows) << c.cols << "x" << c.rows;
       }
     } else {
       EXPECT_EQ(in_registers, 0u) << c.cols << "x" << c.rows;
