@@ -16,6 +16,7 @@ add_library(spatia_particles
   particles/grid.cpp
   particles/grid_jacobi.cpp
   particles/grid_keys.cpp
+  particles/cpu_steps.cpp
   particles/grid_gs_simd.cpp
   particles/pairs.cpp
   particles/csv.cpp

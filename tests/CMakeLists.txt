@@ -29,6 +29,7 @@ spatia_test(test_particles_naive_scan particles/test_naive_scan.cpp)
 spatia_test(test_particles_grid_gs particles/test_grid_gs.cpp)
 spatia_test(test_particles_grid_keys particles/test_grid_keys.cpp)
 spatia_test(test_particles_nearly_sorted particles/test_nearly_sorted.cpp)
+spatia_test(test_particles_step_loops particles/test_step_loops.cpp)
 spatia_test(test_particles_gpu particles/test_gpu.cpp)
 
 if(SPATIA_BUILD_CLI)

@@ -1,6 +1,10 @@
 // cpu_steps.hpp — the per-particle parts of a substep (step_math.hpp) as parallel loops
 // over arrays, for the CPU backends: World's loops for the naive backend, and the grid
-// solver's, which keeps its own arrays.
+// solver's, which keeps its own arrays. Each loop is here twice: the reference (*_ref,
+// inline, vectorised by the compiler for the build's baseline ISA, SSE2 on x86-64) and the
+// same loop compiled for AVX-512 (cpu_steps.cpp), taken where the CPU has it. The
+// per-particle operations are the same IEEE operations in the same order (no contraction
+// into FMA: the library builds with -ffp-contract=off), so both give the same bits.
 #pragma once
 
 #include <cstddef>
@@ -13,7 +17,7 @@ namespace spatia::particles {
 /// integrate_one for particles [b, e); ax/ay may be null (no user forces). The arrays
 /// must not overlap; the parameters are taken by value so that stores through the arrays
 /// cannot alias them (the loop vectorises).
-inline void integrate_range(const SubstepParams s, std::size_t b, std::size_t e,
+[[gnu::always_inline]] inline void integrate_range_ref(const SubstepParams s, std::size_t b, std::size_t e,
                             float* __restrict x, float* __restrict y, float* __restrict px,
                             float* __restrict py, const float* __restrict ax,
                             const float* __restrict ay) {
@@ -25,7 +29,7 @@ inline void integrate_range(const SubstepParams s, std::size_t b, std::size_t e,
 }
 
 /// boundary_one for particles [b, e), on arrays that do not overlap.
-inline void boundary_range(const SubstepParams s, std::size_t b, std::size_t e,
+[[gnu::always_inline]] inline void boundary_range_ref(const SubstepParams s, std::size_t b, std::size_t e,
                            float* __restrict x, float* __restrict y, float* __restrict px,
                            float* __restrict py, const float* __restrict r) {
   // One loop per container, so that neither keeps the container test as a branch.
@@ -37,10 +41,20 @@ inline void boundary_range(const SubstepParams s, std::size_t b, std::size_t e,
 }
 
 /// contain_one for particles [b, e), on arrays that do not overlap.
-inline void contain_range(const SubstepParams s, std::size_t b, std::size_t e,
+[[gnu::always_inline]] inline void contain_range_ref(const SubstepParams s, std::size_t b, std::size_t e,
                           float* __restrict x, float* __restrict y, const float* __restrict r) {
   for (std::size_t i = b; i < e; ++i) contain_one(s, x[i], y[i], r[i]);
 }
+
+/// The loops above, by AVX-512 where this CPU has it (F and VL), else the references.
+void integrate_range(const SubstepParams& s, std::size_t b, std::size_t e, float* x, float* y,
+                     float* px, float* py, const float* ax, const float* ay);
+void boundary_range(const SubstepParams& s, std::size_t b, std::size_t e, float* x, float* y,
+                    float* px, float* py, const float* r);
+void contain_range(const SubstepParams& s, std::size_t b, std::size_t e, float* x, float* y,
+                   const float* r);
+/// Whether the three above take their AVX-512 versions on this CPU.
+bool step_loops_simd_available();
 
 /// integrate_range over [0, n) in parallel index ranges.
 inline void integrate_all(std::size_t n, float* x, float* y, float* px, float* py,
