@@ -16,8 +16,7 @@ namespace {
 SPATIA_AVX512_LOOP void integrate_avx512(const SubstepParams s, std::size_t b, std::size_t e,
                                          float* __restrict x, float* __restrict y,
                                          float* __restrict px, float* __restrict py,
-                                         const float* __restrict ax,
-                                         const float* __restrict ay) {
+                                         const float* __restrict ax, const float* __restrict ay) {
   integrate_range_ref(s, b, e, x, y, px, py, ax, ay);
 }
 
@@ -49,7 +48,9 @@ bool step_loops_simd_available() {
 void integrate_range(const SubstepParams& s, std::size_t b, std::size_t e, float* x, float* y,
                      float* px, float* py, const float* ax, const float* ay) {
 #if defined(__x86_64__)
-  if (step_loops_simd_available()) return integrate_avx512(s, b, e, x, y, px, py, ax, ay);
+  if (!s.reference_loops && step_loops_simd_available()) {
+    return integrate_avx512(s, b, e, x, y, px, py, ax, ay);
+  }
 #endif
   integrate_range_ref(s, b, e, x, y, px, py, ax, ay);
 }
@@ -57,7 +58,9 @@ void integrate_range(const SubstepParams& s, std::size_t b, std::size_t e, float
 void boundary_range(const SubstepParams& s, std::size_t b, std::size_t e, float* x, float* y,
                     float* px, float* py, const float* r) {
 #if defined(__x86_64__)
-  if (step_loops_simd_available()) return boundary_avx512(s, b, e, x, y, px, py, r);
+  if (!s.reference_loops && step_loops_simd_available()) {
+    return boundary_avx512(s, b, e, x, y, px, py, r);
+  }
 #endif
   boundary_range_ref(s, b, e, x, y, px, py, r);
 }
@@ -65,7 +68,7 @@ void boundary_range(const SubstepParams& s, std::size_t b, std::size_t e, float*
 void contain_range(const SubstepParams& s, std::size_t b, std::size_t e, float* x, float* y,
                    const float* r) {
 #if defined(__x86_64__)
-  if (step_loops_simd_available()) return contain_avx512(s, b, e, x, y, r);
+  if (!s.reference_loops && step_loops_simd_available()) return contain_avx512(s, b, e, x, y, r);
 #endif
   contain_range_ref(s, b, e, x, y, r);
 }

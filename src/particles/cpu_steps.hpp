@@ -17,10 +17,12 @@ namespace spatia::particles {
 /// integrate_one for particles [b, e); ax/ay may be null (no user forces). The arrays
 /// must not overlap; the parameters are taken by value so that stores through the arrays
 /// cannot alias them (the loop vectorises).
-[[gnu::always_inline]] inline void integrate_range_ref(const SubstepParams s, std::size_t b, std::size_t e,
-                            float* __restrict x, float* __restrict y, float* __restrict px,
-                            float* __restrict py, const float* __restrict ax,
-                            const float* __restrict ay) {
+[[gnu::always_inline]] inline void integrate_range_ref(const SubstepParams s, std::size_t b,
+                                                       std::size_t e, float* __restrict x,
+                                                       float* __restrict y, float* __restrict px,
+                                                       float* __restrict py,
+                                                       const float* __restrict ax,
+                                                       const float* __restrict ay) {
   if (ax != nullptr) {
     for (std::size_t i = b; i < e; ++i) integrate_one(s, x[i], y[i], px[i], py[i], ax[i], ay[i]);
   } else {
@@ -29,9 +31,11 @@ namespace spatia::particles {
 }
 
 /// boundary_one for particles [b, e), on arrays that do not overlap.
-[[gnu::always_inline]] inline void boundary_range_ref(const SubstepParams s, std::size_t b, std::size_t e,
-                           float* __restrict x, float* __restrict y, float* __restrict px,
-                           float* __restrict py, const float* __restrict r) {
+[[gnu::always_inline]] inline void boundary_range_ref(const SubstepParams s, std::size_t b,
+                                                      std::size_t e, float* __restrict x,
+                                                      float* __restrict y, float* __restrict px,
+                                                      float* __restrict py,
+                                                      const float* __restrict r) {
   // One loop per container, so that neither keeps the container test as a branch.
   if (s.circle) {
     for (std::size_t i = b; i < e; ++i) boundary_one(s, x[i], y[i], px[i], py[i], r[i]);
@@ -41,12 +45,15 @@ namespace spatia::particles {
 }
 
 /// contain_one for particles [b, e), on arrays that do not overlap.
-[[gnu::always_inline]] inline void contain_range_ref(const SubstepParams s, std::size_t b, std::size_t e,
-                          float* __restrict x, float* __restrict y, const float* __restrict r) {
+[[gnu::always_inline]] inline void contain_range_ref(const SubstepParams s, std::size_t b,
+                                                     std::size_t e, float* __restrict x,
+                                                     float* __restrict y,
+                                                     const float* __restrict r) {
   for (std::size_t i = b; i < e; ++i) contain_one(s, x[i], y[i], r[i]);
 }
 
-/// The loops above, by AVX-512 where this CPU has it (F and VL), else the references.
+/// The loops above, by AVX-512 where this CPU has it (F and VL) unless s.reference_loops
+/// (WorldDef::reference_kernels) asks for the references.
 void integrate_range(const SubstepParams& s, std::size_t b, std::size_t e, float* x, float* y,
                      float* px, float* py, const float* ax, const float* ay);
 void boundary_range(const SubstepParams& s, std::size_t b, std::size_t e, float* x, float* y,
@@ -57,17 +64,16 @@ void contain_range(const SubstepParams& s, std::size_t b, std::size_t e, float* 
 bool step_loops_simd_available();
 
 /// integrate_range over [0, n) in parallel index ranges.
-inline void integrate_all(std::size_t n, float* x, float* y, float* px, float* py,
-                          const float* ax, const float* ay, const SubstepParams& sp,
-                          ThreadPool& pool) {
+inline void integrate_all(std::size_t n, float* x, float* y, float* px, float* py, const float* ax,
+                          const float* ay, const SubstepParams& sp, ThreadPool& pool) {
   pool.parallel_for(n, 8192, [&](std::size_t b, std::size_t e, std::size_t) {
     integrate_range(sp, b, e, x, y, px, py, ax, ay);
   });
 }
 
 /// boundary_range over [0, n) in parallel index ranges.
-inline void boundary_all(std::size_t n, float* x, float* y, float* px, float* py,
-                         const float* r, const SubstepParams& sp, ThreadPool& pool) {
+inline void boundary_all(std::size_t n, float* x, float* y, float* px, float* py, const float* r,
+                         const SubstepParams& sp, ThreadPool& pool) {
   pool.parallel_for(n, 8192, [&](std::size_t b, std::size_t e, std::size_t) {
     boundary_range(sp, b, e, x, y, px, py, r);
   });

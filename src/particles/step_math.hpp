@@ -22,6 +22,7 @@ struct SubstepParams {
   float cx = 0.0f;     // circle container: centre and radius
   float cy = 0.0f;
   float big_r = 0.0f;
+  bool reference_loops = false;  // CPU: the per-particle loops' references (cpu_steps.hpp)
 };
 
 inline SubstepParams make_substep_params(const WorldDef& d) {
@@ -41,6 +42,7 @@ inline SubstepParams make_substep_params(const WorldDef& d) {
   const float w = d.bounds.width();
   const float hh = d.bounds.height();
   p.big_r = 0.5f * (w < hh ? w : hh);
+  p.reference_loops = d.reference_kernels;
   return p;
 }
 

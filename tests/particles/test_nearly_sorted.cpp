@@ -23,10 +23,10 @@ TEST(NearlySorted, matches_std_sort) {
     for (int kind = 0; kind < 4; ++kind) {
       std::vector<Item> v(n);
       for (std::size_t i = 0; i < n; ++i) {
-        auto key = static_cast<std::uint32_t>(i / 3);  // ties
+        auto key = static_cast<std::uint32_t>(i / 3);                 // ties
         if (kind == 1) key += static_cast<std::uint32_t>(rng() % 8);  // a few places off
-        if (kind == 2 && rng() % 10 == 0) key += 200;  // some far off
-        if (kind == 3) key = static_cast<std::uint32_t>(n - i);  // reversed
+        if (kind == 2 && rng() % 10 == 0) key += 200;                 // some far off
+        if (kind == 3) key = static_cast<std::uint32_t>(n - i);       // reversed
         v[i] = {key, static_cast<std::uint32_t>(rng())};
       }
       std::vector<Item> want = v;

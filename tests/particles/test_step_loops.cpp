@@ -33,8 +33,8 @@ struct State {
 };
 
 State random_state(std::mt19937& rng, std::size_t n) {
-  std::uniform_real_distribution<float> pos(-1.3f, 1.3f), step(-0.004f, 0.004f),
-      rad(0.001f, 0.05f), pick(0.0f, 1.0f), force(-3.0f, 3.0f);
+  std::uniform_real_distribution<float> pos(-1.3f, 1.3f), step(-0.004f, 0.004f), rad(0.001f, 0.05f),
+      pick(0.0f, 1.0f), force(-3.0f, 3.0f);
   const float inf = std::numeric_limits<float>::infinity();
   const float nan = std::numeric_limits<float>::quiet_NaN();
   State s;
@@ -42,13 +42,20 @@ State random_state(std::mt19937& rng, std::size_t n) {
     float x = pos(rng), y = pos(rng), r = rad(rng);
     float vx = step(rng), vy = step(rng);
     const float p = pick(rng);
-    if (p < 0.1f) vx = vy = 0.0f;                      // at rest
-    else if (p < 0.25f) vx *= 40.0f, vy *= 40.0f;      // past the speed limit
-    else if (p < 0.3f) x = -1.0f + r;                  // on the box's left wall
-    else if (p < 0.35f) y = 1.0f - r;                  // on its ceiling
-    else if (p < 0.37f) x = nan;
-    else if (p < 0.39f) y = inf;
-    else if (p < 0.41f) vx = -inf;
+    if (p < 0.1f)
+      vx = vy = 0.0f;  // at rest
+    else if (p < 0.25f)
+      vx *= 40.0f, vy *= 40.0f;  // past the speed limit
+    else if (p < 0.3f)
+      x = -1.0f + r;  // on the box's left wall
+    else if (p < 0.35f)
+      y = 1.0f - r;  // on its ceiling
+    else if (p < 0.37f)
+      x = nan;
+    else if (p < 0.39f)
+      y = inf;
+    else if (p < 0.41f)
+      vx = -inf;
     s.x.push_back(x);
     s.y.push_back(y);
     s.px.push_back(x - vx);
@@ -92,10 +99,10 @@ TEST(StepLoops, vector_versions_match_the_references_bitwise) {
         State ref = start, fast = start;
         const float* ax = forces ? start.ax.data() : nullptr;
         const float* ay = forces ? start.ay.data() : nullptr;
-        integrate_range_ref(sp, b, e, ref.x.data(), ref.y.data(), ref.px.data(), ref.py.data(),
-                            ax, ay);
-        integrate_range(sp, b, e, fast.x.data(), fast.y.data(), fast.px.data(), fast.py.data(),
-                        ax, ay);
+        integrate_range_ref(sp, b, e, ref.x.data(), ref.y.data(), ref.px.data(), ref.py.data(), ax,
+                            ay);
+        integrate_range(sp, b, e, fast.x.data(), fast.y.data(), fast.px.data(), fast.py.data(), ax,
+                        ay);
         expect_same(ref, fast, what + " integrate, forces " + std::to_string(forces));
       }
       State ref = start, fast = start;
@@ -117,7 +124,8 @@ TEST(StepLoops, vector_versions_match_the_references_bitwise) {
       }
       for (std::size_t i = 0; i < n; ++i) {
         if (i >= b && i < e) continue;
-        EXPECT_TRUE(same(fast.x[i], start.x[i]) && same(fast.px[i], start.px[i])) << what << " " << i;
+        EXPECT_TRUE(same(fast.x[i], start.x[i]) && same(fast.px[i], start.px[i]))
+            << what << " " << i;
       }
     }
   }
