@@ -327,8 +327,8 @@ class GridSolver final : public Solver {
 
   // ---- the fast path: integrate, list the particles that changed cell, reorder ----------
   // Returns true when more than one particle in 16 must move: a full sort then, which
-  // needs no lists (the reorder's lists take about 55 bytes a listed particle, so this
-  // bounds them at ~3.5 bytes a particle).
+  // needs no lists (the reorder's lists take about 72 bytes a listed particle, 80 with user
+  // forces, so this bounds them at 4.5-5 bytes a particle).
   bool integrate_and_list_moves(const SubstepParams& sp, ThreadPool& pool) {
     const std::size_t n = x_.size();
     const auto parts = static_cast<std::size_t>(pool.size());
