@@ -5,7 +5,12 @@
 
 #if defined(__x86_64__)
 #include "avx512.hpp"
+// 512-bit vectors preferred (GCC would otherwise pick 256 for these loops).
+#if defined(__clang__)
+#define SPATIA_AVX512_LOOP __attribute__((target("avx512f,avx512vl"), min_vector_width(512)))
+#else
 #define SPATIA_AVX512_LOOP __attribute__((target("avx512f,avx512vl,prefer-vector-width=512")))
+#endif
 #endif
 
 namespace spatia::particles {
