@@ -92,7 +92,6 @@ GridSpec GridSpec::make(const Box2& bounds, int cols, int rows, int strips) {
     s = std::max(1, g.cols / 2);
   }
   g.strips = s;
-  g.strip_w = (g.cols + s - 1) / s;
   return g;
 }
 

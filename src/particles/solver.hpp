@@ -22,7 +22,6 @@ struct GridSpec {
   float inv_w = 1.0f;  // cells per world unit, across
   float inv_h = 1.0f;  // and up
   int strips = 1;
-  int strip_w = 1;  // the widest strip's columns (the others have strip_w or strip_w - 1)
 
   /// strips <= 0: the default partition (GridSpec::make in grid.cpp says how it is chosen);
   /// otherwise that many strips, at most one a column.

@@ -94,7 +94,7 @@ TEST(GridSpec, strips_number_every_cell_once) {
     }
     EXPECT_EQ(g.strip_col0(0), 0) << what;
     EXPECT_EQ(g.strip_col0(g.strips), g.cols) << what;
-    EXPECT_EQ(hi, g.strip_w) << what;
+    EXPECT_EQ(hi, (g.cols + g.strips - 1) / g.strips) << what;
     EXPECT_LE(hi - lo, 1) << what;
     if (sz[2] == 0 && g.cols >= 4) {
       EXPECT_GE(lo, 2) << what;  // strips of one colour stay apart
