@@ -18,3 +18,7 @@ if(SPATIA_BUILD_ISO)
   target_link_libraries(bench_iso_load_cold PRIVATE spatia_iso ${SPATIA_NIFTI2_LIB} ${SPATIA_ZNZ_LIB} ZLIB::ZLIB spatia_warnings)
   target_include_directories(bench_iso_load_cold PRIVATE ${SPATIA_NIFTI_INCLUDE})
 endif()
+
+# The study's list-of-cells grid on this machine (the baseline of issue 2's CPU target).
+add_executable(bench_study_grid study_grid.cpp)
+target_link_libraries(bench_study_grid PRIVATE spatia_particles spatia_scenes spatia_warnings)

@@ -243,6 +243,15 @@ Status World::check_radius(float radius) const {
   if (!(radius > 0.0f) || !finite(radius)) {
     return invalid_input(fmt::format("radius {} must be > 0 and finite", radius));
   }
+  // The contact's mass split divides by (ra² + rb²) times the distance; below this their
+  // product underflows to 0 in single precision (two coincident circles of radius 1e-30
+  // became NaN) and the pushes are no longer finite.
+  if (radius < kMinRadius) {
+    return invalid_input(fmt::format(
+        "radius {} is below {}, the smallest the single-precision contact arithmetic resolves "
+        "(scale the world up instead)",
+        radius, kMinRadius));
+  }
   const Box2& b = def_.bounds;
   const float half_min = 0.5f * std::min(b.width(), b.height());
   if (radius > half_min) {

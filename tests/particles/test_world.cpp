@@ -79,6 +79,8 @@ TEST(World, add_rejects_bad_particles_and_adds_nothing) {
   EXPECT_TRUE(contains(w.add({0.0f, 0.0f}, 0.0f), "radius 0"));
   EXPECT_TRUE(contains(w.add({0.0f, 0.0f}, -1.0f), "radius -1"));
   EXPECT_TRUE(contains(w.add({0.0f, 0.0f}, 5.0f), "does not fit"));
+  EXPECT_TRUE(contains(w.add({0.0f, 0.0f}, 1e-30f), "below 1e-10"));
+  EXPECT_TRUE(contains(w.add({0.0f, 0.0f}, 9e-11f), "below 1e-10"));
   EXPECT_TRUE(contains(w.add({0.0f, 0.0f}, 0.003f, {INFINITY, 0.0f}), "finite"));
   // 300x300 cells are 0.00667 wide: a particle of diameter 0.01 does not fit a cell.
   EXPECT_TRUE(contains(w.add({0.0f, 0.0f}, 0.005f), "smaller than the largest particle diameter"));
@@ -238,6 +240,26 @@ TEST(World, coincident_particles_separate_without_nan) {
     EXPECT_EQ(st.non_finite, 0u);
     const OverlapStats ov = overlap_stats(w, pool);
     EXPECT_LT(ov.max_pen_over_d, 0.05) << backend_name(b);
+  }
+}
+
+// The smallest radius a world accepts, coincident and almost coincident (offsets of a few
+// float steps, whose squares underflow or nearly do), beside and inside a large circle:
+// every push stays finite. (Radius 1e-30 was accepted and gave NaN in the first substep.)
+TEST(World, smallest_radius_stays_finite_when_coincident) {
+  for (Backend b : {Backend::naive, Backend::grid}) {
+    World w = make(collide_only(b));
+    const float r = kMinRadius;
+    const float offsets[] = {0.0f, 0.0f, 1e-22f, 3e-23f, 1e-19f, 1e-12f};
+    for (float o : offsets) ASSERT_TRUE(w.add({0.1f + o, 0.2f}, r).ok());
+    ASSERT_TRUE(w.add({-0.5f, -0.5f}, 0.003f).ok());
+    ASSERT_TRUE(w.add({-0.5f, -0.5f}, r).ok());  // inside the larger one
+    ASSERT_TRUE(w.add({-0.5f + 1e-21f, -0.5f}, r).ok());
+    ThreadPool pool(1);
+    for (int s = 0; s < 20; ++s) ASSERT_TRUE(w.substep(pool).ok());
+    const StateStats st = state_stats(w);
+    EXPECT_EQ(st.non_finite, 0u) << backend_name(b);
+    EXPECT_EQ(st.outside, 0u) << backend_name(b);
   }
 }
 

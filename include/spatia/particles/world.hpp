@@ -29,6 +29,11 @@ namespace spatia::particles {
 
 enum class Container { box, circle };
 
+/// The smallest particle radius a World accepts. With ra, rb >= 1e-10 every contact's push
+/// is finite for any distance a float can hold (the mass split's (ra² + rb²) * distance stays
+/// above 0); smaller radii are refused rather than allowed to turn into NaN.
+inline constexpr float kMinRadius = 1e-10f;
+
 /// World configuration. Defaults are the study's constants; see default_world_def().
 struct WorldDef {
   /// Simulation box in world units; also the extent of the uniform grid. Default [-1,1]².
