@@ -21,16 +21,20 @@ Result<ParticleScene> parse_particle_scene(std::string_view name) {
   if (name == "lattice") return ParticleScene::lattice;
   if (name == "uniform") return ParticleScene::uniform;
   if (name == "clustered") return ParticleScene::clustered;
-  return invalid_input(fmt::format(
-      "unknown scene '{}' (expected one of: seed, lattice, uniform, clustered)", name));
+  return invalid_input(
+      fmt::format("unknown scene '{}' (expected one of: seed, lattice, uniform, clustered)", name));
 }
 
 std::string_view particle_scene_name(ParticleScene s) {
   switch (s) {
-    case ParticleScene::seed: return "seed";
-    case ParticleScene::lattice: return "lattice";
-    case ParticleScene::uniform: return "uniform";
-    case ParticleScene::clustered: return "clustered";
+    case ParticleScene::seed:
+      return "seed";
+    case ParticleScene::lattice:
+      return "lattice";
+    case ParticleScene::uniform:
+      return "uniform";
+    case ParticleScene::clustered:
+      return "clustered";
   }
   return "?";
 }
@@ -108,7 +112,12 @@ Result<ParticleSceneState> make_particle_scene(const ParticleSceneDef& s, const 
   if (!world) return world.error();
   World& w = *world;
   if (Status ok = w.check_radius(rmax); !ok) {
-    return invalid_input(fmt::format("scene {}: {}", particle_scene_name(s.scene), ok.error().message));
+    return invalid_input(
+        fmt::format("scene {}: {}", particle_scene_name(s.scene), ok.error().message));
+  }
+  if (Status ok = particles::check_particle_count(s.n); !ok) {
+    return invalid_input(
+        fmt::format("scene {}: {}", particle_scene_name(s.scene), ok.error().message));
   }
   w.reserve(s.n);
   Rng rng(s.seed);
@@ -147,7 +156,8 @@ Result<ParticleSceneState> make_particle_scene(const ParticleSceneDef& s, const 
       if (placed < s.n) {
         return invalid_input(fmt::format(
             "scene lattice: {} particles of diameter {} do not fit in the container (room for "
-            "{}); use fewer particles or --scale-world", s.n, d, placed));
+            "{}); use fewer particles or --scale-world",
+            s.n, d, placed));
       }
       break;
     }
@@ -160,7 +170,8 @@ Result<ParticleSceneState> make_particle_scene(const ParticleSceneDef& s, const 
           y = static_cast<float>(rng.uniform(b.lo.y + rmax, b.hi.y - rmax));
         } while (!particles::inside_container(wd, {x, y}, rmax) && ++tries < 1000);
         if (tries == 1000) {
-          return invalid_input(fmt::format("scene uniform: no room for radius {} in the container", rmax));
+          return invalid_input(
+              fmt::format("scene uniform: no room for radius {} in the container", rmax));
         }
         if (Status e = add(x, y, pick_radius(rng, s.radius, s.radius_max)); !e) return e.error();
       }
@@ -172,7 +183,8 @@ Result<ParticleSceneState> make_particle_scene(const ParticleSceneDef& s, const 
       for (auto& c : centre) {
         do {
           c = {static_cast<float>(rng.uniform(b.lo.x + 0.2 * b.width(), b.hi.x - 0.2 * b.width())),
-               static_cast<float>(rng.uniform(b.lo.y + 0.2 * b.height(), b.hi.y - 0.2 * b.height()))};
+               static_cast<float>(
+                   rng.uniform(b.lo.y + 0.2 * b.height(), b.hi.y - 0.2 * b.height()))};
         } while (!particles::inside_container(wd, c, 0.1f * std::min(b.width(), b.height())));
       }
       const double sigma = 0.05 * std::min(b.width(), b.height());

@@ -2,6 +2,8 @@
 
 #include <fmt/format.h>
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <cmath>
 
@@ -20,7 +22,9 @@ WorldDef default_world_def() {
 
 namespace {
 
-bool finite(float v) { return std::isfinite(v); }
+bool finite(float v) {
+  return std::isfinite(v);
+}
 
 Result<std::unique_ptr<Solver>> make_solver(Backend b, bool reference) {
   switch (b) {
@@ -80,6 +84,19 @@ Status check_grid(const WorldDef& def, int cols, int rows, float max_radius) {
 }
 
 }  // namespace
+
+Status check_particle_count(std::size_t n) {
+  const long pages = sysconf(_SC_PHYS_PAGES);
+  const long page = sysconf(_SC_PAGE_SIZE);
+  if (pages <= 0 || page <= 0) return {};  // unknown: let the allocations decide
+  const double have = static_cast<double>(pages) * static_cast<double>(page);
+  const double need = static_cast<double>(n) * static_cast<double>(kBytesPerParticle);
+  if (need <= have) return {};
+  return invalid_input(fmt::format(
+      "{} particles need about {:.1f} GiB ({} bytes each), more than this machine's {:.1f} GiB "
+      "of memory",
+      n, need / 1073741824.0, kBytesPerParticle, have / 1073741824.0));
+}
 
 Status validate(const WorldDef& d) {
   auto bad = [](std::string what) { return Status(invalid_input(std::move(what))); };
@@ -168,7 +185,9 @@ Status World::sync() const {
   return {};
 }
 
-std::size_t World::device_bytes() const { return solver_ ? solver_->device_bytes() : 0; }
+std::size_t World::device_bytes() const {
+  return solver_ ? solver_->device_bytes() : 0;
+}
 
 Status World::set_grid(int cols, int rows) {
   if (Status s = check_grid(def_, cols, rows, max_radius_); !s) return s;
@@ -179,12 +198,13 @@ Status World::set_grid(int cols, int rows) {
 
 Status World::set_params(const WorldDef& def) {
   WorldDef next = def;
-  next.bounds = def_.bounds;        // the container does not change under live particles
+  next.bounds = def_.bounds;  // the container does not change under live particles
   next.container = def_.container;
   if (Status s = validate(next); !s) return s;
   if (Status s = check_grid(next, next.grid_cols, next.grid_rows, max_radius_); !s) return s;
   const Backend backend = next.backend;
-  const bool new_solver = backend != def_.backend || next.reference_kernels != def_.reference_kernels;
+  const bool new_solver =
+      backend != def_.backend || next.reference_kernels != def_.reference_kernels;
   next.backend = def_.backend;
   // Verlet keeps velocity as the displacement over one substep: when the substep length
   // changes, rescale it so that every particle keeps its velocity.
@@ -301,8 +321,8 @@ Status World::run_on_device(int substeps, ThreadPool& pool) {
     if (Status s = solver_->upload(p_, on_device_); !s) return s;
     on_device_ = p_.size();
   }
-  Status s = solver_->run_substeps(def_, grid_spec(def_, max_radius_), substeps, profiling_,
-                                   stats_, pool, p_);
+  Status s = solver_->run_substeps(def_, grid_spec(def_, max_radius_), substeps, profiling_, stats_,
+                                   pool, p_);
   host_stale_ = true;
   return s;
 }

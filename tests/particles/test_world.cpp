@@ -69,8 +69,18 @@ TEST(World, rejects_bad_defs) {
   bad([](WorldDef& d) { d.iterations = 0; }, "iterations");
   bad([](WorldDef& d) { d.damping = -1.0f; }, "damping");
   bad([](WorldDef& d) { d.max_speed = 0.0f; }, "max_speed");
-  bad([](WorldDef& d) { d.grid_cols = 5; d.grid_rows = 0; }, "grid 5x0");
-  bad([](WorldDef& d) { d.grid_cols = 100000; d.grid_rows = 100000; }, "cells");
+  bad(
+      [](WorldDef& d) {
+        d.grid_cols = 5;
+        d.grid_rows = 0;
+      },
+      "grid 5x0");
+  bad(
+      [](WorldDef& d) {
+        d.grid_cols = 100000;
+        d.grid_rows = 100000;
+      },
+      "cells");
 }
 
 TEST(World, add_rejects_bad_particles_and_adds_nothing) {
@@ -206,8 +216,10 @@ TEST(World, gauss_seidel_resolves_every_isolated_pair_once) {
     for (int gx = 0; gx < 40; ++gx) {
       // One pair per 0.05 x 0.05 box (several cells apart), random orientation and depth,
       // placed anywhere in its box, so cell and strip borders are crossed often.
-      const float cx = -0.975f + 0.05f * static_cast<float>(gx) + static_cast<float>(rng.uniform(-0.01, 0.01));
-      const float cy = -0.975f + 0.05f * static_cast<float>(gy) + static_cast<float>(rng.uniform(-0.01, 0.01));
+      const float cx =
+          -0.975f + 0.05f * static_cast<float>(gx) + static_cast<float>(rng.uniform(-0.01, 0.01));
+      const float cy =
+          -0.975f + 0.05f * static_cast<float>(gy) + static_cast<float>(rng.uniform(-0.01, 0.01));
       const float ang = static_cast<float>(rng.uniform(0, 6.283185));
       const float half = r * static_cast<float>(rng.uniform(0.2, 0.99));
       const Vec2 a{cx + half * std::cos(ang), cy + half * std::sin(ang)};
@@ -290,7 +302,8 @@ std::uint64_t run_hash(Backend b, SolverMode mode, int threads, std::size_t n, i
 
 TEST(World, threads_grid_gauss_seidel_is_bitwise_identical_for_any_thread_count) {
   const std::uint64_t one = run_hash(Backend::grid, SolverMode::gauss_seidel, 1, 3000, 40);
-  for (int t : {2, 3, 4}) EXPECT_EQ(run_hash(Backend::grid, SolverMode::gauss_seidel, t, 3000, 40), one) << t;
+  for (int t : {2, 3, 4})
+    EXPECT_EQ(run_hash(Backend::grid, SolverMode::gauss_seidel, t, 3000, 40), one) << t;
   const std::uint64_t u1 = run_hash(Backend::grid, SolverMode::gauss_seidel, 1, 4000, 10,
                                     scenes::ParticleScene::uniform);
   EXPECT_EQ(run_hash(Backend::grid, SolverMode::gauss_seidel, 2, 4000, 10,
@@ -300,12 +313,14 @@ TEST(World, threads_grid_gauss_seidel_is_bitwise_identical_for_any_thread_count)
 
 TEST(World, threads_grid_jacobi_is_bitwise_identical_for_any_thread_count) {
   const std::uint64_t one = run_hash(Backend::grid, SolverMode::jacobi, 1, 2000, 30);
-  for (int t : {2, 3}) EXPECT_EQ(run_hash(Backend::grid, SolverMode::jacobi, t, 2000, 30), one) << t;
+  for (int t : {2, 3})
+    EXPECT_EQ(run_hash(Backend::grid, SolverMode::jacobi, t, 2000, 30), one) << t;
 }
 
 TEST(World, threads_naive_is_bitwise_identical_for_any_thread_count) {
   const std::uint64_t one = run_hash(Backend::naive, SolverMode::jacobi, 1, 600, 20);
-  for (int t : {2, 3}) EXPECT_EQ(run_hash(Backend::naive, SolverMode::jacobi, t, 600, 20), one) << t;
+  for (int t : {2, 3})
+    EXPECT_EQ(run_hash(Backend::naive, SolverMode::jacobi, t, 600, 20), one) << t;
 }
 
 // The naive backend's vectorised block test against its plain loop: the same pushes in the
@@ -492,7 +507,8 @@ TEST(World, poured_pile_settles_with_small_overlap) {
   ThreadPool pool(2);
   for (int f = 0; f < 500; ++f) {
     ASSERT_TRUE(st->step(pool).ok());
-    if (f % 100 == 99) expect_sane(st->world, std::min<std::size_t>(5000, st->world.size()), "pouring");
+    if (f % 100 == 99)
+      expect_sane(st->world, std::min<std::size_t>(5000, st->world.size()), "pouring");
   }
   expect_sane(st->world, 5000, "settled");
   const OverlapStats ov = overlap_stats(st->world, pool);
@@ -500,7 +516,7 @@ TEST(World, poured_pile_settles_with_small_overlap) {
   EXPECT_LT(ov.mean_pen_over_d, 0.01);
   EXPECT_LT(ov.max_pen_over_d, 0.2);
   const StateStats s = state_stats(st->world);
-  EXPECT_LT(s.max_speed, 0.2);  // at rest
+  EXPECT_LT(s.max_speed, 0.2);    // at rest
   EXPECT_LT(s.max_height, -0.6);  // 5000 particles of 0.006 fill ~15 rows above y = -1
 }
 
@@ -616,6 +632,23 @@ TEST(World, lattice_that_does_not_fit_is_an_error) {
   EXPECT_NE(st.error().message.find("do not fit"), std::string::npos);
 }
 
+// A count no machine's memory holds is refused before anything is allocated (a mistyped
+// --n 4000000000 used to grow the uniform scene by 0.5 GB every few seconds until the
+// machine ran out); one that fits is not.
+TEST(World, particle_count_beyond_the_memory_is_an_error) {
+  EXPECT_TRUE(check_particle_count(1000000).ok());
+  const Status huge = check_particle_count(std::size_t{1} << 40);
+  ASSERT_FALSE(huge.ok());
+  EXPECT_NE(huge.error().message.find("GiB of memory"), std::string::npos) << huge.error().message;
+  for (auto scene : {scenes::ParticleScene::seed, scenes::ParticleScene::uniform}) {
+    scenes::ParticleSceneDef sd;
+    sd.scene = scene;
+    sd.n = std::size_t{1} << 40;
+    auto st = scenes::make_particle_scene(sd, default_world_def());
+    ASSERT_FALSE(st.ok());
+    EXPECT_NE(st.error().message.find("GiB of memory"), std::string::npos);
+  }
+}
+
 }  // namespace
 }  // namespace spatia::particles
-

@@ -82,6 +82,15 @@ WorldDef default_world_def();
 /// Checks a WorldDef; the error names the first bad field.
 Status validate(const WorldDef& def);
 
+/// Bytes a particle takes, about, in a World with a CPU backend (the world's arrays and the
+/// solver's; 51-65 measured).
+inline constexpr std::size_t kBytesPerParticle = 64;
+
+/// Whether n particles fit this machine's physical memory at kBytesPerParticle each: an
+/// error naming both sizes when they do not (so that a mistyped count is refused at once
+/// instead of filling the memory particle by particle).
+Status check_particle_count(std::size_t n);
+
 /// Whether a circle of radius r centred at c lies inside the def's container (box: the
 /// bounds; circle: centred in them, radius half the shorter side), allowing `slack`.
 bool inside_container(const WorldDef& def, Vec2 c, float r, float slack = 0.0f);
