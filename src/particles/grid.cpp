@@ -211,7 +211,7 @@ class GridSolver final : public Solver {
 
   std::size_t heap_bytes() const override {
     std::size_t b = 0;
-    for (const auto* v : {&x_, &y_, &px_, &py_, &r_, &ax_, &ay_, &jx_, &jy_, &tmp_})
+    for (const auto* v : {&x_, &y_, &px_, &py_, &r_, &ax_, &ay_, &tmp_})
       b += v->capacity() * sizeof(float);
     for (const auto* v : {&id_, &start_, &removed_, &removed_from_, &ins_, &col_base_, &col_ws_})
       b += v->capacity() * sizeof(std::uint32_t);
@@ -257,7 +257,10 @@ class GridSolver final : public Solver {
     }
     stats.broad_phase_s += sw.seconds();
     sw.reset();
-    resolve(def, grid, sp, pool);
+    if (def.solver == SolverMode::jacobi && host.size() < x_.size()) {
+      return Error{ErrorCode::internal, "grid backend: host arrays too small"};
+    }
+    resolve(def, grid, sp, pool, host);
     stats.resolve_s += sw.seconds();
     sw.reset();
     boundary_all(x_.size(), x_.data(), y_.data(), px_.data(), py_.data(), r_.data(), sp, pool);
@@ -537,8 +540,17 @@ class GridSolver final : public Solver {
   }
 
   // ---- the passes ------------------------------------------------------------------------
-  void resolve(const WorldDef& def, const GridSpec& g, const SubstepParams& sp, ThreadPool& pool) {
+  // Jacobi reads one pair of position arrays and writes another: the second pair is the
+  // world's x and y (its copy of the state, stale while the solver holds it, and rewritten
+  // by download() before anyone reads it), so that Jacobi needs no arrays of its own (8
+  // bytes a particle, which took it past 64).
+  void resolve(const WorldDef& def, const GridSpec& g, const SubstepParams& sp, ThreadPool& pool,
+               ParticleArrays& host) {
     const std::size_t n = x_.size();
+    float* in_x = x_.data();
+    float* in_y = y_.data();
+    float* out_x = host.x.data();
+    float* out_y = host.y.data();
     for (int it = 0; it < def.iterations; ++it) {
       if (def.solver == SolverMode::gauss_seidel) {
         gauss_seidel_pass(g, def.response, sp, def.reference_kernels, pool);
@@ -549,11 +561,19 @@ class GridSolver final : public Solver {
             contain_range(sp, b, e, x_.data(), y_.data(), r_.data());
           });
         }
-      } else if (!def.reference_kernels && jacobi_simd_available()) {
-        jacobi_pass_simd(g, def.response, pool);
       } else {
-        jacobi_pass(g, def.response, pool);
+        if (!def.reference_kernels && jacobi_simd_available()) {
+          jacobi_pass_simd(g, def.response, in_x, in_y, out_x, out_y, pool);
+        } else {
+          jacobi_pass(g, def.response, in_x, in_y, out_x, out_y, pool);
+        }
+        std::swap(in_x, out_x);
+        std::swap(in_y, out_y);
       }
+    }
+    if (in_x != x_.data()) {  // an odd number of Jacobi passes: the state ends in the world's
+      std::memcpy(x_.data(), in_x, n * sizeof(float));
+      std::memcpy(y_.data(), in_y, n * sizeof(float));
     }
   }
 
@@ -593,10 +613,8 @@ class GridSolver final : public Solver {
 
   // The scalar reference: each particle against its cell's 3x3 neighbourhood, strip by
   // strip, cell by cell.
-  void jacobi_pass(const GridSpec& g, float response, ThreadPool& pool) {
-    const std::size_t n = x_.size();
-    jx_.resize(n);
-    jy_.resize(n);
+  void jacobi_pass(const GridSpec& g, float response, const float* x, const float* y,
+                   float* out_x, float* out_y, ThreadPool& pool) const {
     pool.run_chunks(static_cast<std::size_t>(g.strips), [&](std::size_t strip) {
       const int s = static_cast<int>(strip);
       const StripEdges e(g, s);
@@ -606,8 +624,8 @@ class GridSolver final : public Solver {
           const std::uint32_t id = e.cell(lx, cy);
           for (std::uint32_t a = start_[id]; a < start_[id + 1]; ++a) {
             const std::uint32_t ia = id_[a];
-            const float ax = x_[a];
-            const float ay = y_[a];
+            const float ax = x[a];
+            const float ay = y[a];
             const float ar = r_[a];
             float cxs = 0.0f;
             float cys = 0.0f;
@@ -617,32 +635,27 @@ class GridSolver final : public Solver {
                                  for (std::uint32_t b = b0; b < b1; ++b) {
                                    if (b == a) continue;
                                    float px, py;
-                                   contact_push_a(ax, ay, ar, x_[b], y_[b], r_[b], response,
+                                   contact_push_a(ax, ay, ar, x[b], y[b], r_[b], response,
                                                   ia < id_[b], px, py);
                                    cxs += px;
                                    cys += py;
                                  }
                                });
             }
-            jx_[a] = ax + cxs;
-            jy_[a] = ay + cys;
+            out_x[a] = ax + cxs;
+            out_y[a] = ay + cys;
           }
         }
       }
     });
-    x_.swap(jx_);
-    y_.swap(jy_);
   }
 
   // The vector pass: one block per row of a strip. Its candidates are the strip's three
   // rows around it (contiguous in strip-major order) and the three edge cells on each side
   // in the neighbouring strips, a superset of every particle's 3x3 cells.
-  void jacobi_pass_simd(const GridSpec& g, float response, ThreadPool& pool) {
-    const std::size_t n = x_.size();
-    jx_.resize(n);
-    jy_.resize(n);
-    const JacobiView view{x_.data(), y_.data(), r_.data(), id_.data(), jx_.data(), jy_.data(),
-                          response};
+  void jacobi_pass_simd(const GridSpec& g, float response, const float* x, const float* y,
+                        float* out_x, float* out_y, ThreadPool& pool) const {
+    const JacobiView view{x, y, r_.data(), id_.data(), out_x, out_y, response};
     const std::uint32_t* st = start_.data();
     pool.run_chunks(static_cast<std::size_t>(g.strips), [&](std::size_t strip) {
       const StripEdges e(g, static_cast<int>(strip));
@@ -668,8 +681,6 @@ class GridSolver final : public Solver {
         jacobi_block_avx512(view, a0, a1, spans, count);
       }
     });
-    x_.swap(jx_);
-    y_.swap(jy_);
   }
 
   // The particles in cell order: world index id_[k]. [0, sorted_) are sorted by (cell,
@@ -691,7 +702,6 @@ class GridSolver final : public Solver {
   std::vector<std::uint32_t> removed_, removed_from_, ins_;
   std::vector<Shift> shifts_;
   std::vector<float> tmp_;
-  std::vector<float> jx_, jy_;  // Jacobi's output
 };
 
 }  // namespace

@@ -612,15 +612,22 @@ TEST(World, changing_substeps_keeps_velocities) {
   EXPECT_NEAR(w.h(), 2.0 * h8, 1e-9);
 }
 
+// The grid with either solver (Jacobi's output went into 8 bytes a particle of its own,
+// 64.8-67.8 in all on the settled lattice).
 TEST(World, memory_stays_under_64_bytes_a_particle) {
   scenes::ParticleSceneDef sd;
   sd.scene = scenes::ParticleScene::lattice;
   sd.n = 100000;
-  auto st = scenes::make_particle_scene(sd, default_world_def());
-  ASSERT_TRUE(st.ok());
-  ThreadPool pool(2);
-  ASSERT_TRUE(st->world.step(pool).ok());
-  EXPECT_LE(st->world.bytes_per_particle(), 64.0);
+  WorldDef jacobi = default_world_def();
+  jacobi.solver = SolverMode::jacobi;
+  jacobi.iterations = 3;
+  for (const WorldDef& d : {default_world_def(), jacobi}) {
+    auto st = scenes::make_particle_scene(sd, d);
+    ASSERT_TRUE(st.ok());
+    ThreadPool pool(2);
+    for (int f = 0; f < 3; ++f) ASSERT_TRUE(st->world.step(pool).ok());
+    EXPECT_LE(st->world.bytes_per_particle(), 64.0) << solver_mode_name(d.solver);
+  }
 }
 
 TEST(World, lattice_that_does_not_fit_is_an_error) {
