@@ -399,7 +399,13 @@ class GridSolver final : public Solver {
         // before it.
         std::fill(owner, owner + in_order, 0u);
         const std::size_t end = b0 + in_order;
-        for (; st[next] < end; ++next) owner[st[next] - b0] = next;
+        // Of a run of cells with one start (empty ones, then the cell there), only the last
+        // writes what counts: found by a search, so empty cells cost O(log) a run.
+        while (st[next] < end) {
+          const std::uint32_t after = first_start_above(st, next + 1, no_cell + 1, st[next]);
+          owner[st[next] - b0] = after - 1;
+          next = after;
+        }
       }
       for (std::size_t j = 0; j < len; ++j) {
         std::uint32_t from = no_cell;

@@ -70,33 +70,66 @@ inline void fill_half_cell(const StripEdges& e, const std::uint32_t* st, int row
   if (lx + 1 == e.ws && e.has_right) range(e.right_cell(cy + 1), c.other[3]);  // upper right
 }
 
+/// The first j in [from, end) with st[j] > v, or end, for st non-decreasing: a galloping
+/// search from `from` (steps 1, 2, 4, ... then a binary search), so a run of k equal starts,
+/// k empty cells, costs O(log k) and a non-empty neighbour one compare.
+inline std::uint32_t first_start_above(const std::uint32_t* st, std::uint32_t from,
+                                       std::uint32_t end, std::uint32_t v) {
+  if (from >= end || st[from] > v) return from;
+  std::uint32_t lo = from;  // st[lo] <= v
+  std::uint32_t step = 1;
+  std::uint32_t hi;
+  for (;;) {
+    hi = end - lo > step ? lo + step : end;
+    if (hi == end || st[hi] > v) break;
+    lo = hi;
+    step *= 2;
+  }
+  // st[lo] <= v; st[hi] > v or hi == end: the answer is in (lo, hi].
+  while (hi - lo > 1) {
+    const std::uint32_t mid = lo + (hi - lo) / 2;
+    if (st[mid] > v) {
+      hi = mid;
+    } else {
+      lo = mid;
+    }
+  }
+  return hi;
+}
+
 /// The non-empty cells of strip `s`, bottom row first, left to right: the order in which
-/// the strip's pass visits them (a pile's weight travels up it).
+/// the strip's pass visits them (a pile's weight travels up it). Runs of empty cells are
+/// skipped by a search of the cell starts, so a sparse strip (a pour, the air above a pile)
+/// costs its particles, not its cells.
 class HalfCellCursor {
  public:
   HalfCellCursor(const GridSpec& g, const std::uint32_t* start, int s)
-      : rows_(g.rows), st_(start), e_(g, s) {}
+      : rows_(g.rows), st_(start), e_(g, s), id_(e_.cell(0, 0)), end_(e_.cell(0, g.rows)) {}
 
   /// Fills c with the next non-empty cell; false when the strip is done.
   bool next(HalfCell& c) {
-    for (; cy_ < rows_; ++cy_, lx_ = 0) {
-      for (; lx_ < e_.ws; ++lx_) {
-        const std::uint32_t id = e_.cell(lx_, cy_);
-        if (st_[id] == st_[id + 1]) continue;
-        fill_half_cell(e_, st_, rows_, lx_, cy_, c);
-        ++lx_;
-        return true;
-      }
+    if (id_ >= end_) return false;
+    // The first cell at or after id_ that is non-empty: the one before the first start
+    // above id_'s.
+    const std::uint32_t j = first_start_above(st_, id_ + 1, end_ + 1, st_[id_]);
+    if (j > end_) {
+      id_ = end_;
+      return false;
     }
-    return false;
+    const std::uint32_t id = j - 1;
+    const auto local = static_cast<int>(id - e_.cell(0, 0));
+    const int cy = local / e_.ws;
+    fill_half_cell(e_, st_, rows_, local - cy * e_.ws, cy, c);
+    id_ = id + 1;
+    return true;
   }
 
  private:
   int rows_;
   const std::uint32_t* st_;
   StripEdges e_;
-  int cy_ = 0;
-  int lx_ = 0;
+  std::uint32_t id_;   // the next cell to look at
+  std::uint32_t end_;  // one past the strip's last cell
 };
 
 }  // namespace spatia::particles

@@ -41,15 +41,17 @@
 // that starts at +0). Coincident centres take gs_pair's rule lane by lane. Rows that do not
 // fit (more than 16 particles with their edge cells, or a particle with more than 16
 // candidates) and rows of fewer than 4 particles are resolved by gs_cell from memory, after
-// the registers are stored; strips of fewer than 0.6 particles a cell, and strips wider
-// than 13 cells, take the scalar pass whole. The choice depends on the particles only, so
-// the state is the same on any thread count, and the scalar pass's on any CPU.
+// the registers are stored; empty rows are skipped (a search of the cell starts finds the
+// next non-empty one); strips wider than 13 cells take the scalar pass whole. The choice
+// depends on the particles only, so the state is the same on any thread count, and the
+// scalar pass's on any CPU.
 #include <cstddef>
 #include <cstdint>
 #include <utility>
 
 #include "avx512.hpp"
 #include "grid_gs.hpp"
+
 
 namespace spatia::particles {
 
@@ -315,6 +317,7 @@ SPATIA_AVX512 std::size_t strip(const GridSpec& g, int s, const GsView& v) {
   bool described = false;  // *cur describes row cy
   std::size_t in_registers = 0;
   auto scalar_row = [&](int cy) { scalar_strip_row(e, g.rows, cy, v); };
+  const std::uint32_t strip_end = e.cell(0, g.rows);
   for (int cy = 0; cy < g.rows; ++cy, std::swap(cur, up)) {
     const bool top = cy + 1 >= g.rows;
     const std::uint32_t first = e.cell(0, cy);
@@ -324,7 +327,15 @@ SPATIA_AVX512 std::size_t strip(const GridSpec& g, int s, const GsView& v) {
       if (held) store_row(v, *cur, r0.x, r0.y);
       held = false;
       described = false;
-      if (in_row > 0) scalar_row(cy);
+      if (in_row > 0) {
+        scalar_row(cy);
+      } else {
+        // An empty row: on to the row of the next non-empty cell (the air above a pile, a
+        // pour's gaps), found by a search of the cell starts rather than row by row.
+        const std::uint32_t next = first_start_above(st, first + 1, strip_end + 1, st[first]);
+        if (next > strip_end) break;
+        cy = static_cast<int>((next - 1 - e.cell(0, 0)) / static_cast<std::uint32_t>(e.ws)) - 1;
+      }
       continue;
     }
     if (!described) describe(*cur, e, st, cy);
@@ -421,12 +432,12 @@ SPATIA_AVX512 std::size_t strip(const GridSpec& g, int s, const GsView& v) {
 }  // namespace
 
 std::size_t gs_strip_avx512(const GridSpec& g, int s, const GsView& v) {
-  const StripEdges e(g, s);
-  // Sparse strips (a pour, the empty space above a pile) go through the scalar pass whole:
-  // walking them row by row here costs more than the registers save.
-  const std::uint32_t particles = v.start[e.cell(0, g.rows)] - v.start[e.cell(0, 0)];
-  const auto strip_cells = static_cast<std::uint64_t>(e.ws) * static_cast<std::uint64_t>(g.rows);
-  if (e.ws > kMaxWidth || 5 * static_cast<std::uint64_t>(particles) < 3 * strip_cells) {  // < 0.6 a cell
+  // Sparse strips (a pour, the air above a pile) stay here too: their empty rows are
+  // skipped by a search of the cell starts, and their dense rows (the pile at the bottom of
+  // a pour) are worth the registers. (Sent to the scalar pass whole below 0.6 particles a
+  // cell until session 13, when the rows were still walked one by one: seed 7,500 on 2
+  // threads 13.7 -> 8.0-8.5 ms a frame with the row search.)
+  if (g.strip_width(s) > kMaxWidth) {
     gs_strip_reference(g, s, v);
     return 0;
   }

@@ -129,8 +129,10 @@ TEST(GridGaussSeidel, vector_pass_matches_the_reference_bitwise) {
       if (c.clumps) {
         EXPECT_LT(in_registers, narrow_rows) << c.cols << "x" << c.rows;
       }
-    } else {
+    } else if (narrow_rows == 0) {
       EXPECT_EQ(in_registers, 0u) << c.cols << "x" << c.rows;
+    } else {  // sparse: the rows of 4 or more particles, if any
+      EXPECT_LE(in_registers, narrow_rows) << c.cols << "x" << c.rows;
     }
     const std::size_t bytes = ref.x.size() * sizeof(float);
     EXPECT_EQ(std::memcmp(ref.x.data(), fast.x.data(), bytes), 0) << c.cols << "x" << c.rows;
@@ -138,6 +140,47 @@ TEST(GridGaussSeidel, vector_pass_matches_the_reference_bitwise) {
     std::size_t moved = 0;  // the passes did something
     for (std::size_t i = 0; i < x0.size(); ++i) moved += ref.x[i] != x0[i];
     EXPECT_GT(moved, x0.size() / 20) << c.cols << "x" << c.rows;
+  }
+}
+
+// A pour: a dense pile in the bottom rows, a few particles scattered in the air above and
+// whole runs of empty rows between them, which the vector pass skips by searching the cell
+// starts. The pile's rows go through the registers; the bits are the reference's.
+TEST(GridGaussSeidel, vector_pass_skips_empty_rows_with_the_same_bits) {
+  if (!gs_simd_available()) GTEST_SKIP() << "this CPU has no AVX-512 (F, VL)";
+  const Box2 bounds{{-1.0f, -1.0f}, {1.0f, 1.0f}};
+  for (const int cols : {300, 600}) {
+    const GridSpec g = GridSpec::make(bounds, cols, 300);
+    const float cw = 2.0f / static_cast<float>(cols);
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<float> u(-1.0f, 1.0f), pile(-1.0f, -0.8f);
+    const float rmax = 0.5f * std::min(cw, 2.0f / 300.0f);  // cells at least one diameter
+    std::uniform_real_distribution<float> rad(0.5f * rmax, rmax);
+    std::vector<float> x, y, r;
+    for (int k = 0; k < cols * 30 * 5 / 4; ++k) {  // 1.25 a cell in the bottom 30 rows
+      x.push_back(u(rng));
+      y.push_back(pile(rng));
+      r.push_back(rad(rng));
+    }
+    for (int k = 0; k < cols; ++k) {  // one a column in the 270 rows above, on average
+      x.push_back(u(rng));
+      y.push_back(-0.8f + 1.8f * (0.5f + 0.5f * u(rng)));
+      r.push_back(rad(rng));
+    }
+    Sorted ref = sort_into(g, x, y, r);
+    Sorted fast = ref;
+    const std::vector<float> y0 = ref.y;
+    run(g, ref, false, false, 3, 1.0f);
+    const std::size_t in_registers = run(g, fast, true, false, 3, 1.0f);
+    // At least half the pile's rows of every strip, three passes; never an empty row.
+    EXPECT_GE(in_registers, static_cast<std::size_t>(g.strips) * 3 * 15) << cols;
+    EXPECT_LE(in_registers, static_cast<std::size_t>(g.strips) * 3 * 300) << cols;
+    const std::size_t bytes = ref.x.size() * sizeof(float);
+    EXPECT_EQ(std::memcmp(ref.x.data(), fast.x.data(), bytes), 0) << cols;
+    EXPECT_EQ(std::memcmp(ref.y.data(), fast.y.data(), bytes), 0) << cols;
+    std::size_t moved = 0;
+    for (std::size_t i = 0; i < y0.size(); ++i) moved += ref.y[i] != y0[i];
+    EXPECT_GT(moved, y0.size() / 4) << cols;
   }
 }
 
