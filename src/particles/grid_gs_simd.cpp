@@ -52,7 +52,6 @@
 #include "avx512.hpp"
 #include "grid_gs.hpp"
 
-
 namespace spatia::particles {
 
 #if defined(__x86_64__)
