@@ -393,8 +393,10 @@ void expect_sane(const World& w, std::size_t n, const char* what) {
 // (particles appended every frame), variable radii, reads between steps, user forces, a
 // grid change, and a drop fast enough that most particles change cell every substep (the
 // fallback to a full sort).
-TEST(World, threads_grid_kept_cell_order_matches_a_full_sort_every_substep) {
-  for (int threads : {1, 3}) {
+// The kept order against the reference on `threads` threads (two tests, one a thread
+// count, so that ctest runs them side by side: the longest test under TSan).
+void kept_cell_order_matches_a_full_sort(int threads) {
+  {
     SCOPED_TRACE(threads);
     ThreadPool pool(threads);
     scenes::ParticleSceneDef sd;
@@ -497,6 +499,14 @@ TEST(World, threads_grid_kept_cell_order_matches_a_full_sort_every_substep) {
     EXPECT_GT(throw_up.sorts, 8u);  // more than one in 16 changed cell: full sorts
     expect_sane(fast, 4400, "kept order");
   }
+}
+
+TEST(World, threads_grid_kept_cell_order_matches_a_full_sort_every_substep_1) {
+  kept_cell_order_matches_a_full_sort(1);
+}
+
+TEST(World, threads_grid_kept_cell_order_matches_a_full_sort_every_substep_3) {
+  kept_cell_order_matches_a_full_sort(3);
 }
 
 TEST(World, poured_pile_settles_with_small_overlap) {
