@@ -97,6 +97,15 @@ inline std::uint32_t first_start_above(const std::uint32_t* st, std::uint32_t fr
   return hi;
 }
 
+/// The first non-empty cell in [id, end) (cell c holds [st[c], st[c + 1])), or end.
+inline std::uint32_t next_nonempty_cell(const std::uint32_t* st, std::uint32_t id,
+                                        std::uint32_t end) {
+  if (id >= end) return end;
+  // The cell before the first start above id's.
+  const std::uint32_t j = first_start_above(st, id + 1, end + 1, st[id]);
+  return j > end ? end : j - 1;
+}
+
 /// The non-empty cells of strip `s`, bottom row first, left to right: the order in which
 /// the strip's pass visits them (a pile's weight travels up it). Runs of empty cells are
 /// skipped by a search of the cell starts, so a sparse strip (a pour, the air above a pile)
@@ -108,15 +117,11 @@ class HalfCellCursor {
 
   /// Fills c with the next non-empty cell; false when the strip is done.
   bool next(HalfCell& c) {
-    if (id_ >= end_) return false;
-    // The first cell at or after id_ that is non-empty: the one before the first start
-    // above id_'s.
-    const std::uint32_t j = first_start_above(st_, id_ + 1, end_ + 1, st_[id_]);
-    if (j > end_) {
+    const std::uint32_t id = next_nonempty_cell(st_, id_, end_);
+    if (id >= end_) {
       id_ = end_;
       return false;
     }
-    const std::uint32_t id = j - 1;
     const auto local = static_cast<int>(id - e_.cell(0, 0));
     const int cy = local / e_.ws;
     fill_half_cell(e_, st_, rows_, local - cy * e_.ws, cy, c);

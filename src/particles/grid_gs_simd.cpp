@@ -331,9 +331,9 @@ SPATIA_AVX512 std::size_t strip(const GridSpec& g, int s, const GsView& v) {
       } else {
         // An empty row: on to the row of the next non-empty cell (the air above a pile, a
         // pour's gaps), found by a search of the cell starts rather than row by row.
-        const std::uint32_t next = first_start_above(st, first + 1, strip_end + 1, st[first]);
-        if (next > strip_end) break;
-        cy = static_cast<int>((next - 1 - e.cell(0, 0)) / static_cast<std::uint32_t>(e.ws)) - 1;
+        const std::uint32_t next = next_nonempty_cell(st, first, strip_end);
+        if (next >= strip_end) break;
+        cy = static_cast<int>((next - e.cell(0, 0)) / static_cast<std::uint32_t>(e.ws)) - 1;
       }
       continue;
     }
